@@ -1,0 +1,1 @@
+"""Feedback linearization, tracking gains and reference trajectories."""

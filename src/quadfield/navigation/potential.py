@@ -1,0 +1,114 @@
+"""Artificial potential field, report §3 (eqs. 24–33) with errata E7–E12.
+
+``F_att = -diag(k_a, k_a, k_a, k_y) (p - p_goal)`` (yaw error wrapped), and Khatib's repulsion
+``F_rep = k_r (1/rho - 1/rho_max) rho^-2 grad(rho)`` for rho <= rho_max on x, y, z only, with
+``rho = rho_real - r``. The force is the desired snap, damped by
+``delta = -k_vel p' - k_acc p'' - k_jerk p'''`` and ``delta_psi = -k_psi psi'`` (eqs. 32–33).
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from quadfield.model.frames import wrap_angle
+from quadfield.world.obstacles import signed_distance
+
+
+class FieldGains(NamedTuple):
+    """Gains of the potential field and its damping (report §5 table names, SPEC §4)."""
+
+    k_a: float
+    """Attraction on x, y, z (1/s^4)."""
+    k_r: float
+    """Repulsion gain (m^3/s^4: F_rep in m/s^4 for rho in m)."""
+    k_y: float
+    """Attraction on yaw (1/s^2)."""
+    k_vel: float
+    """Velocity damping k1 (1/s^3)."""
+    k_acc: float
+    """Acceleration damping k2 (1/s^2)."""
+    k_jerk: float
+    """Jerk damping k3 (1/s)."""
+    k_psi: float
+    """Yaw-rate damping (1/s)."""
+    rho_max_m: float
+    """Influence distance of the repulsion rho_max (m)."""
+    radius_m: float
+    """Bounding-sphere radius r of the vehicle, inflating obstacles (m)."""
+    rho_floor_m: float
+    """Smallest rho used in the repulsion; rho <= 0 is a collision (E8) (m)."""
+    sum_obstacles: bool
+    """False: nearest obstacle only (eq. 27); True: sum of every obstacle's repulsion."""
+
+
+@njit(cache=True)
+def khatib_magnitude(rho: float, gains: FieldGains) -> float:
+    """Repulsion magnitude ``k_r (1/rho - 1/rho_max) / rho^2`` (m/s^4), 0 beyond rho_max.
+
+    ``rho`` (m) is floored at ``rho_floor_m`` so it never divides by zero.
+    """
+    if rho > gains.rho_max_m:
+        return 0.0
+    rho = max(rho, gains.rho_floor_m)
+    return gains.k_r * (1.0 / rho - 1.0 / gains.rho_max_m) / (rho * rho)
+
+
+@njit(cache=True)
+def repulsion(
+    px: float, py: float, pz: float, kinds: np.ndarray, data: np.ndarray, gains: FieldGains
+) -> tuple:
+    """Repulsive force (fx, fy, fz) (m/s^4) at p and the clearance rho = min(rho_real) - r (m).
+
+    The returned rho is not floored: rho <= 0 means the bounding sphere touches an obstacle.
+    ``rho`` is +inf in a world without obstacles.
+    """
+    fx = fy = fz = 0.0
+    rho_min = np.inf
+    nx = ny = nz = 0.0
+    for i in range(kinds.shape[0]):
+        d, gx, gy, gz = signed_distance(kinds[i], data[i], px, py, pz)
+        rho = d - gains.radius_m
+        if gains.sum_obstacles:
+            mag = khatib_magnitude(rho, gains)
+            fx += mag * gx
+            fy += mag * gy
+            fz += mag * gz
+        if rho < rho_min:
+            rho_min, nx, ny, nz = rho, gx, gy, gz
+    if not gains.sum_obstacles and kinds.shape[0] > 0:
+        mag = khatib_magnitude(rho_min, gains)
+        fx, fy, fz = mag * nx, mag * ny, mag * nz
+    return fx, fy, fz, rho_min
+
+
+@njit(cache=True)
+def field_command(
+    outputs: np.ndarray, goal: np.ndarray, kinds: np.ndarray, data: np.ndarray, gains: FieldGains
+) -> tuple:
+    """Eqs. (32)–(33): desired snap (v1, v2, v3) (m/s^4), yaw acceleration v4 (rad/s^2), rho (m).
+
+    ``outputs`` (4, 4): rows x, y, z, psi; columns derivative order 0..3 (see
+    ``output_derivatives``). ``goal`` (4,): x, y, z (m), psi (rad).
+    """
+    fx, fy, fz, rho = repulsion(outputs[0, 0], outputs[1, 0], outputs[2, 0], kinds, data, gains)
+    rep = (fx, fy, fz)
+    v = [0.0, 0.0, 0.0]
+    for i in range(3):
+        v[i] = (
+            -gains.k_a * (outputs[i, 0] - goal[i])
+            + rep[i]
+            - gains.k_vel * outputs[i, 1]
+            - gains.k_acc * outputs[i, 2]
+            - gains.k_jerk * outputs[i, 3]
+        )
+    v4 = -gains.k_y * wrap_angle(outputs[3, 0] - goal[3]) - gains.k_psi * outputs[3, 1]
+    return v[0], v[1], v[2], v4, rho
+
+
+def closed_loop_polynomials(gains: FieldGains) -> tuple[np.ndarray, np.ndarray]:
+    """Characteristic polynomials (descending coefficients) of the obstacle-free field law:
+    ``s^4 + k_jerk s^3 + k_acc s^2 + k_vel s + k_a`` and ``s^2 + k_psi s + k_y``."""
+    pos = np.array([1.0, gains.k_jerk, gains.k_acc, gains.k_vel, gains.k_a])
+    yaw = np.array([1.0, gains.k_psi, gains.k_y])
+    return pos, yaw

@@ -1,0 +1,278 @@
+"""Loading scenarios: built-in names or TOML paths, ``--set`` overrides, semantic checks."""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import tomli_w
+from pydantic import ValidationError
+
+from quadfield.control.linear import check_hurwitz, coefficients_from_poles
+from quadfield.errors import InputError
+from quadfield.navigation.potential import FieldGains, closed_loop_polynomials
+from quadfield.scenario.schema import Scenario, steps_ratio
+from quadfield.vehicles.params import VehicleParams, check_params, load_preset
+from quadfield.world.obstacles import signed_distance
+
+MAX_DT_S = 0.01
+"""Largest integration step accepted (s): the controller runs at every RK4 stage."""
+MAX_DT_TIMES_POLE = 0.5
+"""dt times the fastest obstacle-free closed-loop pole must stay below this (accuracy)."""
+
+FIGURES_GAINS = {"k_a": 5.0, "k_r": 8.0, "k_y": 5.0, "k_psi": 40.0}
+"""The gain set that reproduces the report's plots (SPEC §5); the rest as the table."""
+_DERIVED = {
+    f"report-sim{i}-figures": (
+        f"report-sim{i}",
+        "the gain set that drew the report's plots (k_a 5, k_r 8, k_y 5, k_psi 40; SPEC §5)",
+    )
+    for i in (1, 2, 3)
+}
+
+
+def _builtin_folder() -> Any:
+    return resources.files("quadfield.scenario") / "builtin"
+
+
+def builtin_names() -> list[str]:
+    """Names of the built-in scenarios."""
+    files = [p.name[:-5] for p in _builtin_folder().iterdir() if p.name.endswith(".toml")]
+    return sorted(files + list(_DERIVED))
+
+
+def _builtin_raw(name: str) -> dict[str, Any]:
+    if name in _DERIVED:
+        base, what = _DERIVED[name]
+        raw = _builtin_raw(base)
+        raw["name"] = name
+        raw["description"] = raw["description"].split(";")[0] + f"; {what}."
+        raw["gains"] = {**raw.get("gains", {}), **FIGURES_GAINS}
+        return raw
+    file = _builtin_folder() / f"{name}.toml"
+    if not file.is_file():
+        raise InputError(
+            f"scenario '{name}'",
+            None,
+            f"no such file and no built-in of that name; built-ins: {', '.join(builtin_names())}",
+        )
+    return tomllib.loads(file.read_text())
+
+
+def read_raw(name_or_path: str | Path) -> tuple[dict[str, Any], str]:
+    """The scenario as a plain dict and a label naming where it came from."""
+    path = Path(name_or_path)
+    if path.is_file():
+        try:
+            return tomllib.loads(path.read_text()), str(path)
+        except tomllib.TOMLDecodeError as exc:
+            raise InputError(str(path), None, f"invalid TOML: {exc}") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise InputError(str(path), None, f"cannot read: {exc}") from None
+    if path.suffix == ".toml" or "/" in str(name_or_path):
+        raise InputError(str(path), None, "no such scenario file")
+    return _builtin_raw(str(name_or_path)), f"built-in scenario '{name_or_path}'"
+
+
+def parse_value(text: str) -> Any:
+    """A ``--set`` value: any TOML value (``3``, ``[1, 2]``, ``"x"``, ``true``), else the string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_override(raw: dict[str, Any], assignment: str, where: str) -> None:
+    """Apply one ``key=value`` (dotted key, integer parts index lists) to ``raw`` in place."""
+    key, sep, text = assignment.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise InputError(where, None, f"--set '{assignment}' is not key=value")
+    node: Any = raw
+    parts = key.split(".")
+    for i, part in enumerate(parts):
+        last = i == len(parts) - 1
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise InputError(where, key, f"--set: '{part}' is not an index of a list of {len(node)}")
+            if last:
+                node[int(part)] = parse_value(text.strip())
+            else:
+                node = node[int(part)]
+        elif isinstance(node, dict):
+            if last:
+                node[part] = parse_value(text.strip())
+            else:
+                node = node.setdefault(part, {})
+        else:
+            raise InputError(where, key, f"--set: '{'.'.join(parts[:i])}' is not a table")
+
+
+def _validation_message(exc: ValidationError) -> tuple[str, str]:
+    err = exc.errors()[0]
+    loc = [str(p) for p in err["loc"]]
+    # drop the discriminator tag pydantic inserts for tagged unions
+    loc = [p for p in loc if p not in ("sphere", "cylinder", "hold", "line", "circle", "waypoints")]
+    msg = err["msg"]
+    if err["type"] == "extra_forbidden":
+        msg = "unknown key"
+    elif "input" in err and err["type"] not in ("missing",):
+        msg = f"{msg} (got {err['input']!r})"
+    more = len(exc.errors()) - 1
+    if more:
+        msg += f" (and {more} more problem{'s' if more > 1 else ''})"
+    return ".".join(loc), msg
+
+
+def vehicle_params(scenario: Scenario, where: str) -> VehicleParams:
+    """The scenario's vehicle: its preset with the scenario's overrides applied, checked."""
+    preset = load_preset(scenario.vehicle.preset)
+    overrides = {
+        k: v for k, v in scenario.vehicle.model_dump(exclude={"preset"}).items() if v is not None
+    }
+    params = preset.params._replace(**overrides)
+    check_params(params, physical=preset.physical, where=where)
+    return params
+
+
+def field_gains(scenario: Scenario) -> FieldGains:
+    """The scenario's potential-field gains as the record the loop takes."""
+    g, n = scenario.gains, scenario.navigation
+    return FieldGains(
+        k_a=g.k_a,
+        k_r=g.k_r,
+        k_y=g.k_y,
+        k_vel=g.k_vel,
+        k_acc=g.k_acc,
+        k_jerk=g.k_jerk,
+        k_psi=g.k_psi,
+        rho_max_m=n.rho_max_m,
+        radius_m=n.radius_m,
+        rho_floor_m=n.rho_floor_m,
+        sum_obstacles=n.repulsion == "sum",
+    )
+
+
+def as_poles(poles: list[Any]) -> np.ndarray:
+    """Scenario poles (numbers or [re, im]) as a complex array."""
+    return np.array([complex(p[0], p[1]) if isinstance(p, tuple | list) else p for p in poles])
+
+
+def _fastest_pole(scenario: Scenario, where: str) -> float:
+    if scenario.guidance == "field":
+        pos, yaw = closed_loop_polynomials(field_gains(scenario))
+        try:
+            check_hurwitz(pos[::-1][:-1], "position")
+            check_hurwitz(yaw[::-1][:-1], "yaw")
+        except ValueError as exc:
+            raise InputError(where, "gains", f"the obstacle-free closed loop is unstable: {exc}") from None
+        roots = np.concatenate([np.roots(pos), np.roots(yaw)])
+    else:
+        if scenario.tracking is None:
+            raise InputError(where, "tracking", "guidance = 'tracking' needs a [tracking] table")
+        roots_list = []
+        for key in ("poles_position", "poles_yaw"):
+            poles = as_poles(getattr(scenario.tracking, key))
+            try:
+                coefficients_from_poles(poles)
+            except ValueError as exc:
+                raise InputError(where, f"tracking.{key}", str(exc)) from None
+            roots_list.append(poles)
+        roots = np.concatenate(roots_list)
+    return float(np.max(np.abs(roots))) if roots.size else 0.0
+
+
+def check_scenario(scenario: Scenario, where: str) -> None:
+    """Semantic checks beyond the schema; raise InputError naming the key."""
+    vehicle_params(scenario, where)
+    if scenario.dt_s > MAX_DT_S:
+        raise InputError(where, "dt_s", f"{scenario.dt_s} s is too large: at most {MAX_DT_S} s")
+    fastest = _fastest_pole(scenario, where)
+    if scenario.dt_s * fastest > MAX_DT_TIMES_POLE:
+        raise InputError(
+            where,
+            "dt_s",
+            f"{scenario.dt_s} s is too large for the closed loop's fastest pole "
+            f"({fastest:.3g} rad/s): need dt_s <= {MAX_DT_TIMES_POLE / fastest:.3g} s",
+        )
+    if steps_ratio(scenario.output_dt_s, scenario.dt_s) is None:
+        raise InputError(
+            where, "output_dt_s", f"{scenario.output_dt_s} s is not a whole multiple of dt_s = {scenario.dt_s} s"
+        )
+    if steps_ratio(scenario.duration_s, scenario.output_dt_s) is None:
+        raise InputError(
+            where,
+            "duration_s",
+            f"{scenario.duration_s} s is not a whole multiple of output_dt_s = {scenario.output_dt_s} s",
+        )
+    if scenario.guidance == "tracking" and scenario.tracking is not None:
+        from quadfield.sim.build import build_reference
+
+        try:
+            build_reference(scenario.tracking.reference)
+        except ValueError as exc:
+            raise InputError(where, "tracking.reference", str(exc)) from None
+    radius = scenario.navigation.radius_m
+    for label, pose in (("start", scenario.start), ("goal", scenario.goal)):
+        for i, obs in enumerate(scenario.obstacles):
+            kinds, data = obstacle_arrays([obs])
+            d = signed_distance(kinds[0], data[0], *pose.position_m)[0]
+            what = f"obstacle {i} ({obs.type} at {list(obs.center_m)}, radius {obs.radius_m} m)"
+            if d <= 0:
+                raise InputError(where, f"{label}.position_m", f"lies inside {what}")
+            if label == "start" and d <= radius:
+                raise InputError(
+                    where,
+                    "start.position_m",
+                    f"the vehicle's bounding sphere (navigation.radius_m = {radius} m) overlaps {what}",
+                )
+
+
+def obstacle_arrays(obstacles: list[Any]) -> tuple[np.ndarray, np.ndarray]:
+    """Scenario obstacles as the loop's ``(kinds, data)`` arrays (see ``world.obstacles``)."""
+    from quadfield.world.obstacles import ROW, SPHERE, VERTICAL_CYLINDER
+
+    kinds = np.zeros(len(obstacles), dtype=np.int64)
+    data = np.zeros((len(obstacles), ROW))
+    for i, obs in enumerate(obstacles):
+        if obs.type == "sphere":
+            kinds[i] = SPHERE
+            data[i, :3] = obs.center_m
+        else:
+            kinds[i] = VERTICAL_CYLINDER
+            data[i, :2] = obs.center_m
+        data[i, 3] = obs.radius_m
+    return kinds, data
+
+
+def load_scenario(name_or_path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
+    """Load a scenario by built-in name or TOML path, apply ``key=value`` overrides, validate.
+
+    Raises InputError with one message naming the file, the key and the problem.
+    """
+    raw, where = read_raw(name_or_path)
+    raw = copy.deepcopy(raw)
+    for assignment in overrides:
+        apply_override(raw, assignment, where)
+    try:
+        scenario = Scenario.model_validate(raw)
+    except ValidationError as exc:
+        key, msg = _validation_message(exc)
+        raise InputError(where, key or None, msg) from None
+    check_scenario(scenario, where)
+    return scenario
+
+
+def scenario_to_toml(scenario: Scenario) -> str:
+    """The full scenario (defaults filled in) as TOML text that ``load_scenario`` accepts."""
+    data = scenario.model_dump(mode="json", exclude_none=True)
+    if not data.get("obstacles"):
+        data.pop("obstacles", None)
+    return tomli_w.dumps(data)
+
+

@@ -1,0 +1,188 @@
+"""Scenario files: the pydantic models that validate them (unknown keys are errors).
+
+Every length is in m, angle in rad, time in s. A scenario is the whole description of one run:
+vehicle, start and goal, gains, obstacles, sensing, guidance, duration and steps.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, create_model
+
+from quadfield.vehicles.params import FIELDS as VEHICLE_FIELDS
+
+Num = Annotated[float, Field(strict=True)]
+"""A number: int or float in the file, never a string or a bool."""
+Vec3 = tuple[Num, Num, Num]
+Vec2 = tuple[Num, Num]
+Positive = Annotated[float, Field(gt=0, strict=True)]
+NonNegative = Annotated[float, Field(ge=0, strict=True)]
+
+
+class Strict(BaseModel):
+    """Base of every scenario table: unknown keys and NaN/inf are errors; numbers are ``Num``."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+
+
+class Pose(Strict):
+    """A configuration p = [x, y, z, psi] of the vehicle."""
+
+    position_m: Vec3
+    yaw_rad: Num = 0.0
+
+
+VehicleOverrides = create_model(
+    "VehicleOverrides",
+    __base__=Strict,
+    **{name: (Num | None, None) for name in VEHICLE_FIELDS},  # type: ignore[call-overload]
+)
+
+
+class Vehicle(VehicleOverrides):  # type: ignore[misc,valid-type]
+    """A vehicle preset (shipped name or TOML path) with optional per-parameter overrides."""
+
+    preset: str = "report"
+
+
+class Gains(Strict):
+    """Potential-field and damping gains (report §5 table; SPEC §4 names)."""
+
+    k_a: NonNegative = 3.0
+    k_r: NonNegative = 5.0
+    k_y: NonNegative = 3.0
+    k_vel: NonNegative = 40.0
+    k_acc: NonNegative = 20.0
+    k_jerk: NonNegative = 10.0
+    k_psi: NonNegative = 8.0
+
+
+class Navigation(Strict):
+    """Repulsion settings: influence distance, vehicle bounding sphere, obstacle rule."""
+
+    rho_max_m: Positive = 3.0
+    radius_m: NonNegative = 0.5
+    repulsion: Literal["nearest", "sum"] = "nearest"
+    rho_floor_m: Positive = 1e-3
+
+
+class Sphere(Strict):
+    """A sphere obstacle."""
+
+    type: Literal["sphere"]
+    center_m: Vec3
+    radius_m: Positive
+
+
+class Cylinder(Strict):
+    """An infinite vertical cylinder obstacle, axis through (x, y)."""
+
+    type: Literal["cylinder"]
+    center_m: Vec2
+    radius_m: Positive
+
+
+Obstacle = Annotated[Sphere | Cylinder, Field(discriminator="type")]
+
+
+class Tolerances(Strict):
+    """Goal tolerances for time_to_goal_s and yaw_settle_time_s."""
+
+    goal_m: Positive = 0.1
+    goal_yaw_rad: Positive = 0.05
+
+
+class Limits(Strict):
+    """Run guards: singularity thresholds (SPEC E4) and divergence."""
+
+    min_thrust_N: Positive = 1e-3
+    min_cos: Annotated[float, Field(gt=0, lt=1, strict=True)] = 1e-3
+    divergence_m: Positive = 1e4
+
+
+class HoldReference(Strict):
+    """Hold a point."""
+
+    type: Literal["hold"]
+    position_m: Vec3
+    yaw_rad: Num = 0.0
+
+
+class LineReference(Strict):
+    """A straight line with smooth (snap-continuous) timing."""
+
+    type: Literal["line"]
+    start_m: Vec3
+    end_m: Vec3
+    start_yaw_rad: Num = 0.0
+    end_yaw_rad: Num | None = None
+    t_start_s: NonNegative = 0.0
+    duration_s: Positive
+
+
+class CircleReference(Strict):
+    """A horizontal circle at constant yaw."""
+
+    type: Literal["circle"]
+    center_m: Vec3
+    radius_m: Positive
+    period_s: Positive
+    yaw_rad: Num = 0.0
+    phase_rad: Num = 0.0
+    t_start_s: NonNegative = 0.0
+
+
+class WaypointsReference(Strict):
+    """A C4 piecewise polynomial through waypoints [x, y, z, psi] at given times."""
+
+    type: Literal["waypoints"]
+    points: list[tuple[Num, Num, Num, Num]] = Field(min_length=2)
+    times_s: list[Num] = Field(min_length=2)
+
+
+ReferenceSpec = Annotated[
+    HoldReference | LineReference | CircleReference | WaypointsReference,
+    Field(discriminator="type"),
+]
+Pole = Num | tuple[Num, Num]
+
+
+class Tracking(Strict):
+    """Tracking mode (eqs. 18–21): a reference and the desired closed-loop poles.
+
+    A pole is a real number or ``[re, im]``; complex poles come in conjugate pairs.
+    """
+
+    reference: ReferenceSpec
+    poles_position: list[Pole] = Field(default=[-1.0, -1.5, -2.0, -2.5], min_length=4, max_length=4)
+    poles_yaw: list[Pole] = Field(default=[-2.0, -3.0], min_length=2, max_length=2)
+
+
+class Scenario(Strict):
+    """One run: see the README's scenario format section."""
+
+    name: str = "custom"
+    description: str = ""
+    duration_s: Positive = 60.0
+    dt_s: Positive = 1e-3
+    output_dt_s: Positive = 1e-2
+    sensing: Literal["exact"] = "exact"
+    guidance: Literal["field", "tracking"] = "field"
+    vehicle: Vehicle = Vehicle()
+    start: Pose
+    goal: Pose
+    gains: Gains = Gains()
+    navigation: Navigation = Navigation()
+    obstacles: list[Obstacle] = []
+    tracking: Tracking | None = None
+    tolerances: Tolerances = Tolerances()
+    limits: Limits = Limits()
+
+
+def steps_ratio(numerator: float, denominator: float) -> int | None:
+    """``numerator / denominator`` when it is an integer to 1e-9, else None."""
+    ratio = numerator / denominator
+    k = round(ratio)
+    return k if k >= 1 and math.isclose(ratio, k, rel_tol=1e-9, abs_tol=1e-9) else None

@@ -1,0 +1,97 @@
+"""Assemble the compiled loop's inputs from a validated scenario (done once per run)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from quadfield.control import references as refs
+from quadfield.control.linear import coefficients_from_poles
+from quadfield.model import state as S
+from quadfield.scenario.schema import Scenario, steps_ratio
+from quadfield.sim.loop import (
+    GUIDANCE_FIELD,
+    GUIDANCE_TRACKING,
+    PLANT_CHAIN,
+    PLANT_MODEL,
+    LoopConfig,
+)
+from quadfield.vehicles.params import VehicleParams
+
+PLANTS = {"model": PLANT_MODEL, "chain": PLANT_CHAIN}
+
+
+def build_reference(spec: Any) -> refs.Reference:
+    """A ``control.references.Reference`` from a scenario's ``[tracking.reference]`` table."""
+    if spec.type == "hold":
+        return refs.hold(np.array(spec.position_m), spec.yaw_rad)
+    if spec.type == "line":
+        return refs.line(
+            np.array(spec.start_m),
+            np.array(spec.end_m),
+            start_yaw_rad=spec.start_yaw_rad,
+            end_yaw_rad=spec.end_yaw_rad,
+            t_start_s=spec.t_start_s,
+            duration_s=spec.duration_s,
+        )
+    if spec.type == "circle":
+        return refs.circle(
+            np.array(spec.center_m),
+            spec.radius_m,
+            spec.period_s,
+            yaw_rad=spec.yaw_rad,
+            phase_rad=spec.phase_rad,
+            t_start_s=spec.t_start_s,
+        )
+    return refs.waypoints(np.array(spec.points), np.array(spec.times_s))
+
+
+def tracking_arrays(scenario: Scenario) -> tuple[refs.Reference, np.ndarray]:
+    """The reference and the (4, 4) tracking gains c[i, j] of eq. (21) (yaw row: c0, c1, 0, 0).
+
+    Without tracking guidance: a hold at the goal and zero gains (unused by the loop).
+    """
+    from quadfield.scenario.loader import as_poles
+
+    gains_c = np.zeros((4, 4))
+    if scenario.guidance != "tracking" or scenario.tracking is None:
+        goal = scenario.goal
+        return refs.hold(np.array(goal.position_m), goal.yaw_rad), gains_c
+    tr = scenario.tracking
+    c_pos = coefficients_from_poles(as_poles(tr.poles_position))
+    c_yaw = coefficients_from_poles(as_poles(tr.poles_yaw))
+    gains_c[:3, :] = c_pos
+    gains_c[3, :2] = c_yaw
+    return build_reference(tr.reference), gains_c
+
+
+def loop_config(scenario: Scenario, plant: str) -> LoopConfig:
+    """The loop's settings for ``plant`` ("model" or "chain")."""
+    n_steps = steps_ratio(scenario.duration_s, scenario.dt_s)
+    every = steps_ratio(scenario.output_dt_s, scenario.dt_s)
+    assert n_steps is not None and every is not None, "checked by load_scenario"
+    return LoopConfig(
+        plant=PLANTS[plant],
+        guidance=GUIDANCE_TRACKING if scenario.guidance == "tracking" else GUIDANCE_FIELD,
+        dt_s=scenario.dt_s,
+        n_steps=n_steps,
+        output_every=every,
+        min_thrust_N=scenario.limits.min_thrust_N,
+        min_cos=scenario.limits.min_cos,
+        goal_tolerance_m=scenario.tolerances.goal_m,
+        goal_yaw_tolerance_rad=scenario.tolerances.goal_yaw_rad,
+        divergence_m=scenario.limits.divergence_m,
+    )
+
+
+def initial_state(scenario: Scenario, plant: str, vp: VehicleParams) -> np.ndarray:
+    """Start at rest, hovering: U1 = m g, eta = 0 (model) or zero derivatives (chain)."""
+    x0 = np.zeros(S.N_EXTENDED)
+    x0[:3] = scenario.start.position_m
+    if plant == "model":
+        x0[S.PSI] = scenario.start.yaw_rad
+        x0[S.U1] = vp.mass_kg * vp.gravity_m_per_s2
+    else:
+        x0[S.C_PSI] = scenario.start.yaw_rad
+    return x0

@@ -1,0 +1,93 @@
+"""The result of a run: named signals (one row per output step) and SPEC §8 metrics."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quadfield.sim.signals import TRAJECTORY_COLUMNS, UNITS
+
+_INDEX = {name: i for i, name in enumerate(TRAJECTORY_COLUMNS)}
+
+
+@dataclass(frozen=True, eq=False)
+class Result:
+    """One run. Signals are attributes named as the trajectory columns (``result.t``,
+    ``result.x`` ... ``result.rho``; see ``sim.signals.TRAJECTORY_COLUMNS`` for units), each a
+    (n,) array over the output steps. ``metrics`` holds the SPEC §8 names.
+    """
+
+    scenario: Any
+    """The validated scenario (``quadfield.scenario.schema.Scenario``)."""
+    plant: str
+    """"model" or "chain"."""
+    rows: np.ndarray
+    """(n, len(TRAJECTORY_COLUMNS)) every stored signal, one row per output step."""
+    metrics: dict[str, Any]
+    """SPEC §8 metrics (plus a few extras, see ``sim.metrics``)."""
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        index = _INDEX.get(name)
+        if index is None:
+            raise AttributeError(f"Result has no signal {name!r}; signals: {TRAJECTORY_COLUMNS}")
+        return self.rows[:, index]
+
+    def signal(self, name: str) -> np.ndarray:
+        """The signal ``name`` (a trajectory column) as an (n,) array in SI units."""
+        return self.__getattr__(name)
+
+    @property
+    def position_m(self) -> np.ndarray:
+        """(n, 3) positions x, y, z in the world frame (m)."""
+        return self.rows[:, 1:4]
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write the trajectory as CSV (header row, SI units), atomically. Returns the path."""
+        header = ",".join(TRAJECTORY_COLUMNS)
+        return _atomic_write(
+            Path(path), lambda f: np.savetxt(f, self.rows, delimiter=",", header=header, comments="", fmt="%.10g")
+        )
+
+    def metrics_json(self) -> str:
+        """The metrics as JSON text (non-finite numbers as null)."""
+        clean = {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in self.metrics.items()}
+        return json.dumps(clean, indent=2) + "\n"
+
+    def write_metrics(self, path: str | Path) -> Path:
+        """Write ``metrics.json`` atomically. Returns the path."""
+        text = self.metrics_json()
+        return _atomic_write(Path(path), lambda f: f.write(text), binary=False)
+
+
+def units(name: str) -> str:
+    """SI unit of a trajectory column."""
+    return UNITS[name]
+
+
+def _atomic_write(path: Path, write: Any, binary: bool = False) -> Path:
+    """Write through a temporary file in the same folder, then rename (no half-written file)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb" if binary else "w") as f:
+            write(f)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_csv(path: str | Path) -> dict[str, np.ndarray]:
+    """Read a trajectory CSV written by ``Result.to_csv``: column name -> (n,) array."""
+    with open(path) as f:
+        names = f.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return {name: data[:, i] for i, name in enumerate(names)}

@@ -1,0 +1,40 @@
+"""``simulate``: one scenario, one plant, one Result."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quadfield.errors import InputError
+from quadfield.scenario.loader import field_gains, obstacle_arrays, vehicle_params
+from quadfield.scenario.schema import Scenario
+from quadfield.sim import signals as G
+from quadfield.sim.build import PLANTS, initial_state, loop_config, tracking_arrays
+from quadfield.sim.loop import run_loop
+from quadfield.sim.metrics import compute_metrics
+from quadfield.sim.result import Result
+
+
+def simulate(scenario: Scenario, plant: str = "model") -> Result:
+    """Run ``scenario`` on ``plant`` and return its Result.
+
+    ``plant``: "model" (eq. 4 driven by the feedback-linearizing controller) or "chain" (the
+    ideal integrator chains x^(4) = v, psi'' = v4 of the report's fig. 6). Both use the same
+    guidance law. Only output steps are stored (every ``output_dt_s``).
+    """
+    if plant not in PLANTS:
+        raise InputError("simulate", "plant", f"unknown plant {plant!r}; use one of {sorted(PLANTS)}")
+    vp = vehicle_params(scenario, f"scenario '{scenario.name}'")
+    cfg = loop_config(scenario, plant)
+    kinds, data = obstacle_arrays(scenario.obstacles)
+    ref, gains_c = tracking_arrays(scenario)
+    goal = np.array([*scenario.goal.position_m, scenario.goal.yaw_rad])
+    n_out = cfg.n_steps // cfg.output_every + 1
+    rows = np.zeros((n_out, G.N_COLUMNS))
+    acc = np.zeros(G.N_METRICS)
+    x0 = initial_state(scenario, plant, vp)
+    n_rows, status, t_end = run_loop(
+        x0, cfg, vp, field_gains(scenario), goal, kinds, data, ref, gains_c, rows, acc
+    )
+    rows = rows[:n_rows]
+    metrics = compute_metrics(acc, rows, status, t_end, goal, scenario.tolerances.goal_m)
+    return Result(scenario=scenario, plant=plant, rows=rows, metrics=metrics)

@@ -1,0 +1,131 @@
+"""Figures of results: xy, xz/yz and signals over time (matplotlib, Agg).
+
+Every function takes Results (compute and present are separate) and returns a Figure; obstacles
+are drawn with their inflated C-obstacle (radius + r, dashed) and the influence radius
+(radius + r + rho_max, dotted); start and goal are marked.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.patches import Circle  # noqa: E402
+
+from quadfield.sim.result import Result  # noqa: E402
+
+STYLES = ({"color": "tab:blue", "ls": "-"}, {"color": "tab:red", "ls": "--"})
+
+
+def _as_list(results: Result | Sequence[Result]) -> list[Result]:
+    return [results] if isinstance(results, Result) else list(results)
+
+
+def _label(result: Result) -> str:
+    return f"{result.scenario.name} ({result.plant})"
+
+
+def _obstacle_circles(ax: Any, scenario: Any, plane: str) -> None:
+    """Draw each obstacle's section in ``plane`` ("xy", "xz" or "yz") with its C-obstacle and
+    influence radius."""
+    r = scenario.navigation.radius_m
+    rho_max = scenario.navigation.rho_max_m
+    axes = {"xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}[plane]
+    for obs in scenario.obstacles:
+        if obs.type == "cylinder" and plane != "xy":
+            i = axes[0]
+            c = obs.center_m[i]
+            for half, style in ((obs.radius_m, "-"), (obs.radius_m + r, "--"), (obs.radius_m + r + rho_max, ":")):
+                ax.axvspan(c - half, c + half, color="0.5", alpha=0.25 if style == "-" else 0.0, lw=0)
+                for edge in (c - half, c + half):
+                    ax.axvline(edge, color="0.4", ls=style, lw=0.8)
+            continue
+        centre = [obs.center_m[axes[0]], obs.center_m[axes[1]]]
+        ax.add_patch(Circle(centre, obs.radius_m, color="0.55", alpha=0.6, lw=0))
+        ax.add_patch(Circle(centre, obs.radius_m + r, fill=False, ls="--", color="0.3", lw=0.9))
+        ax.add_patch(Circle(centre, obs.radius_m + r + rho_max, fill=False, ls=":", color="0.3", lw=0.9))
+
+
+def _plane(ax: Any, results: list[Result], plane: str, styles: Sequence[dict] | None) -> None:
+    i, j = {"xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}[plane]
+    scenario = results[0].scenario
+    _obstacle_circles(ax, scenario, plane)
+    for k, res in enumerate(results):
+        style = (styles or STYLES)[k % len(styles or STYLES)]
+        ax.plot(res.position_m[:, i], res.position_m[:, j], label=_label(res), lw=1.6, **style)
+    start, goal = scenario.start.position_m, scenario.goal.position_m
+    ax.plot(start[i], start[j], "o", color="tab:green", ms=7, label="start")
+    ax.plot(goal[i], goal[j], "*", color="tab:orange", ms=12, label="goal")
+    names = "xyz"
+    ax.set_xlabel(f"{names[i]} [m]")
+    ax.set_ylabel(f"{names[j]} [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+
+
+def plot_xy(
+    results: Result | Sequence[Result], *, title: str | None = None, styles: Sequence[dict] | None = None
+) -> Figure:
+    """Path(s) in the horizontal plane (m) with obstacles, start and goal (report fig. 6)."""
+    res = _as_list(results)
+    fig, ax = plt.subplots(figsize=(6.4, 6.0), layout="constrained")
+    _plane(ax, res, "xy", styles)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(title or f"{res[0].scenario.name}: xy path")
+    return fig
+
+
+def plot_xz_yz(
+    results: Result | Sequence[Result], *, title: str | None = None, styles: Sequence[dict] | None = None
+) -> Figure:
+    """Path(s) in the xz and yz planes (m) with obstacle sections (report fig. 7)."""
+    res = _as_list(results)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.8), layout="constrained")
+    for ax, plane in zip(axes, ("xz", "yz"), strict=True):
+        _plane(ax, res, plane, styles)
+    axes[0].legend(loc="best", fontsize=8)
+    fig.suptitle(title or f"{res[0].scenario.name}: xz and yz paths")
+    return fig
+
+
+def plot_outputs(
+    results: Result | Sequence[Result], *, title: str | None = None, styles: Sequence[dict] | None = None
+) -> Figure:
+    """x, y, z (m), psi (rad) and the clearance rho (m) against t (s) (report fig. 11–12)."""
+    res = _as_list(results)
+    fig, axes = plt.subplots(5, 1, figsize=(7.5, 10), sharex=True, layout="constrained")
+    goal = res[0].scenario.goal
+    targets = [*goal.position_m, goal.yaw_rad, None]
+    for ax, name, unit, target in zip(
+        axes, ("x", "y", "z", "psi", "rho"), ("m", "m", "m", "rad", "m"), targets, strict=True
+    ):
+        for k, r in enumerate(res):
+            style = (styles or STYLES)[k % len(styles or STYLES)]
+            ax.plot(r.t, r.signal(name), label=_label(r), lw=1.4, **style)
+        if target is not None:
+            ax.axhline(target, color="tab:orange", lw=0.8, ls=":", label="goal")
+        else:
+            ax.axhline(0.0, color="k", lw=0.8, ls=":", label="contact")
+        ax.set_ylabel(f"{'ψ' if name == 'psi' else 'ρ' if name == 'rho' else name} [{unit}]")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(loc="best", fontsize=8)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle(title or f"{res[0].scenario.name}: outputs")
+    return fig
+
+
+def save(fig: Figure, path: str | Path, dpi: int = 110) -> Path:
+    """Save a figure to ``path`` (PNG or anything matplotlib writes), then close it."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    fig.savefig(tmp, dpi=dpi)
+    tmp.replace(path)
+    plt.close(fig)
+    return path
