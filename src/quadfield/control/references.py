@@ -67,7 +67,7 @@ class Reference(NamedTuple):
         return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _evaluate_polynomials(coeffs_seg: np.ndarray, tau: float, n_orders: int, out: np.ndarray):
     """``out[i, k] = d^k/dτ^k sum_p coeffs_seg[i, p] τ^p`` for k < n_orders; the rest zero.
 
@@ -86,7 +86,7 @@ def _evaluate_polynomials(coeffs_seg: np.ndarray, tau: float, n_orders: int, out
             out[i, k] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _evaluate_piecewise(breaks_s: np.ndarray, coeffs: np.ndarray, t: float, out: np.ndarray):
     """Piecewise polynomial, holding its end points outside ``[breaks_s[0], breaks_s[-1])``."""
     n_seg = coeffs.shape[0]
@@ -100,7 +100,7 @@ def _evaluate_piecewise(breaks_s: np.ndarray, coeffs: np.ndarray, t: float, out:
         _evaluate_polynomials(coeffs[seg], t - breaks_s[seg], N_DERIVATIVES, out)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _evaluate_circle(circle: np.ndarray, t: float, out: np.ndarray):
     """Horizontal circle: d^k/dτ^k cos(θ) = ω^k cos(θ + kπ/2), likewise for sin."""
     out[:, :] = 0.0
@@ -119,7 +119,7 @@ def _evaluate_circle(circle: np.ndarray, t: float, out: np.ndarray):
             out[1, k] = scale * np.sin(theta + 0.5 * np.pi * k)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def evaluate_reference(
     kind: int,
     breaks_s: np.ndarray,

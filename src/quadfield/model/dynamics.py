@@ -6,38 +6,32 @@ import numpy as np
 from numba import njit
 
 from quadfield.model import state as S
-from quadfield.model.frames import euler_rates, rotation_WB
+from quadfield.model.frames import Trig, attitude_trig, euler_rates_from_trig, rotation_from_trig
 
 
-@njit(cache=True)
-def plant_derivative(
-    x: np.ndarray, U1: float, U2: float, U3: float, U4: float, vp, out: np.ndarray
+@njit(cache=True, error_model="numpy", inline="always")
+def plant_derivative_trig(
+    x: np.ndarray, tr: Trig, U1: float, U2: float, U3: float, U4: float, vp, out: np.ndarray
 ) -> None:
-    """Write d/dt of the 12 plant states (eq. 4) into ``out[:12]``.
-
-    ``x``: state (at least 12 entries, layout in ``model.state``); ``U1`` thrust (N);
-    ``U2``, ``U3``, ``U4`` the input combinations of eq. (2) (N); ``vp``: VehicleParams.
-    Torques are ``l U2``, ``l U3`` and ``yaw_moment_coeff_m * U4`` (N m), as printed.
-    """
+    """``plant_derivative`` with the attitude's trigonometry ``tr`` already computed."""
     m = vp.mass_kg
-    phi, theta, psi = x[S.PHI], x[S.THETA], x[S.PSI]
     vx, vy, vz = x[S.VX], x[S.VY], x[S.VZ]
     p, q, r = x[S.P], x[S.Q], x[S.R]
-    R = rotation_WB(phi, theta, psi)
+    R = rotation_from_trig(tr)
 
     out[S.X] = vx
     out[S.Y] = vy
     out[S.Z] = vz
-    phi_dot, theta_dot, psi_dot = euler_rates(phi, theta, p, q, r)
+    phi_dot, theta_dot, psi_dot = euler_rates_from_trig(tr, p, q, r)
     out[S.PHI] = phi_dot
     out[S.THETA] = theta_dot
     out[S.PSI] = psi_dot
 
     speed = math.sqrt(vx * vx + vy * vy + vz * vz)
     half_rho = 0.5 * vp.air_density_kg_per_m3
-    out[S.VX] = (R[0, 2] * U1 - half_rho * vp.drag_x * vx * speed) / m
-    out[S.VY] = (R[1, 2] * U1 - half_rho * vp.drag_y * vy * speed) / m
-    out[S.VZ] = (R[2, 2] * U1 - half_rho * vp.drag_z * vz * speed) / m - vp.gravity_m_per_s2
+    out[S.VX] = (R[2] * U1 - half_rho * vp.drag_x * vx * speed) / m
+    out[S.VY] = (R[5] * U1 - half_rho * vp.drag_y * vy * speed) / m
+    out[S.VZ] = (R[8] * U1 - half_rho * vp.drag_z * vz * speed) / m - vp.gravity_m_per_s2
 
     Ix, Iy, Iz = vp.inertia_x_kg_m2, vp.inertia_y_kg_m2, vp.inertia_z_kg_m2
     Ir, Om = vp.rotor_inertia_kg_m2, vp.rotor_speed_sum_rad_s
@@ -55,5 +49,21 @@ def plant_derivative(
         + vp.arm_length_m / Iy * U3
     )
     out[S.R] = (
-        (Ix - Iy) / Iz * p * q - half_rho * vp.drag_r * r * rate / Iz + vp.yaw_moment_coeff_m / Iz * U4
+        (Ix - Iy) / Iz * p * q
+        - half_rho * vp.drag_r * r * rate / Iz
+        + vp.yaw_moment_coeff_m / Iz * U4
     )
+
+
+@njit(cache=True, error_model="numpy")
+def plant_derivative(
+    x: np.ndarray, U1: float, U2: float, U3: float, U4: float, vp, out: np.ndarray
+) -> None:
+    """Write d/dt of the 12 plant states (eq. 4) into ``out[:12]``.
+
+    ``x``: state (at least 12 entries, layout in ``model.state``); ``U1`` thrust (N);
+    ``U2``, ``U3``, ``U4`` the input combinations of eq. (2) (N); ``vp``: VehicleParams.
+    Torques are ``l U2``, ``l U3`` and ``yaw_moment_coeff_m * U4`` (N m), as printed.
+    """
+    tr = attitude_trig(x[S.PHI], x[S.THETA], x[S.PSI])
+    plant_derivative_trig(x, tr, U1, U2, U3, U4, vp, out)

@@ -10,10 +10,10 @@ import numpy as np
 from numba import njit
 
 from quadfield.model import state as S
-from quadfield.model.frames import rotation_WB
+from quadfield.model.frames import attitude_trig, rotation_from_trig
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def extended_state_from_flat(
     vel: np.ndarray, acc: np.ndarray, jerk: np.ndarray, psi: float, psi_dot: float, vp, out
 ) -> None:
@@ -34,10 +34,10 @@ def extended_state_from_flat(
     b2 = tz / norm
     phi = math.atan2(-b1, math.sqrt(b0 * b0 + b2 * b2))
     theta = math.atan2(b0, b2)
-    R = rotation_WB(phi, theta, psi)
-    s0 = m * (R[0, 0] * jerk[0] + R[1, 0] * jerk[1] + R[2, 0] * jerk[2])
-    s1 = m * (R[0, 1] * jerk[0] + R[1, 1] * jerk[1] + R[2, 1] * jerk[2])
-    s2 = m * (R[0, 2] * jerk[0] + R[1, 2] * jerk[1] + R[2, 2] * jerk[2])
+    R = rotation_from_trig(attitude_trig(phi, theta, psi))
+    s0 = m * (R[0] * jerk[0] + R[3] * jerk[1] + R[6] * jerk[2])
+    s1 = m * (R[1] * jerk[0] + R[4] * jerk[1] + R[7] * jerk[2])
+    s2 = m * (R[2] * jerk[0] + R[5] * jerk[1] + R[8] * jerk[2])
     q = s0 / U1
     p = -s1 / U1
     r = (psi_dot * math.cos(theta) - math.sin(phi) * q) / math.cos(phi)

@@ -1,42 +1,74 @@
-"""Attitude conventions (SPEC §1): R_WB = Rz(psi) Ry(theta) Rx(phi), Euler kinematics."""
+"""Attitude conventions (SPEC §1): R_WB = Rz(psi) Ry(theta) Rx(phi), Euler kinematics.
+
+The compiled loop computes the trigonometry of an attitude once per evaluation
+(``attitude_trig``) and hands it to every stage; the ``*_from_trig`` kernels take it.
+"""
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
-def rotation_WB(phi: float, theta: float, psi: float) -> np.ndarray:
-    """Rotation matrix R_WB (3x3) from roll, pitch, yaw (rad): body vectors to world."""
-    cf, sf = math.cos(phi), math.sin(phi)
-    ct, st = math.cos(theta), math.sin(theta)
-    cp, sp = math.cos(psi), math.sin(psi)
-    R = np.empty((3, 3))
-    R[0, 0] = cp * ct
-    R[0, 1] = cp * st * sf - sp * cf
-    R[0, 2] = cp * st * cf + sp * sf
-    R[1, 0] = sp * ct
-    R[1, 1] = sp * st * sf + cp * cf
-    R[1, 2] = sp * st * cf - cp * sf
-    R[2, 0] = -st
-    R[2, 1] = ct * sf
-    R[2, 2] = ct * cf
-    return R
+class Trig(NamedTuple):
+    """Sines and cosines of roll phi, pitch theta, yaw psi (and tan(theta))."""
+
+    cf: float
+    sf: float
+    ct: float
+    st: float
+    tt: float
+    cp: float
+    sp: float
 
 
-@njit(cache=True)
-def euler_rates(phi: float, theta: float, p: float, q: float, r: float) -> tuple:
+@njit(cache=True, error_model="numpy", inline="always")
+def attitude_trig(phi: float, theta: float, psi: float) -> Trig:
+    """The Trig record of an attitude (angles in rad)."""
+    ct = math.cos(theta)
+    st = math.sin(theta)
+    return Trig(math.cos(phi), math.sin(phi), ct, st, st / ct, math.cos(psi), math.sin(psi))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def rotation_from_trig(tr: Trig) -> tuple:
+    """Entries of R_WB, row-major 9-tuple (a tuple, so the loop allocates nothing)."""
+    return (
+        tr.cp * tr.ct,
+        tr.cp * tr.st * tr.sf - tr.sp * tr.cf,
+        tr.cp * tr.st * tr.cf + tr.sp * tr.sf,
+        tr.sp * tr.ct,
+        tr.sp * tr.st * tr.sf + tr.cp * tr.cf,
+        tr.sp * tr.st * tr.cf - tr.cp * tr.sf,
+        -tr.st,
+        tr.ct * tr.sf,
+        tr.ct * tr.cf,
+    )
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def euler_rates_from_trig(tr: Trig, p: float, q: float, r: float) -> tuple:
     """Euler angle rates (phi_dot, theta_dot, psi_dot) in rad/s from body rates, eq. (4)."""
-    cf, sf = math.cos(phi), math.sin(phi)
-    ct, tt = math.cos(theta), math.tan(theta)
-    phi_dot = p + sf * tt * q + cf * tt * r
-    theta_dot = cf * q - sf * r
-    psi_dot = (sf * q + cf * r) / ct
+    phi_dot = p + tr.sf * tr.tt * q + tr.cf * tr.tt * r
+    theta_dot = tr.cf * q - tr.sf * r
+    psi_dot = (tr.sf * q + tr.cf * r) / tr.ct
     return phi_dot, theta_dot, psi_dot
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
+def rotation_WB(phi: float, theta: float, psi: float) -> np.ndarray:
+    """Rotation matrix R_WB (3x3) from roll, pitch, yaw (rad): body vectors to world."""
+    return np.array(rotation_from_trig(attitude_trig(phi, theta, psi))).reshape(3, 3)
+
+
+@njit(cache=True, error_model="numpy")
+def euler_rates(phi: float, theta: float, p: float, q: float, r: float) -> tuple:
+    """Euler angle rates (phi_dot, theta_dot, psi_dot) in rad/s from body rates (rad/s)."""
+    return euler_rates_from_trig(attitude_trig(phi, theta, 0.0), p, q, r)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def wrap_angle(angle_rad: float) -> float:
     """Wrap an angle to (-pi, pi] (rad)."""
     return angle_rad - 2.0 * math.pi * math.ceil((angle_rad - math.pi) / (2.0 * math.pi))

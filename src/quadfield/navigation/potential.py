@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 
 from quadfield.model.frames import wrap_angle
-from quadfield.world.obstacles import signed_distance
+from quadfield.world.obstacles import distance_to
 
 
 class FieldGains(NamedTuple):
@@ -42,7 +42,7 @@ class FieldGains(NamedTuple):
     """False: nearest obstacle only (eq. 27); True: sum of every obstacle's repulsion."""
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def khatib_magnitude(rho: float, gains: FieldGains) -> float:
     """Repulsion magnitude ``k_r (1/rho - 1/rho_max) / rho^2`` (m/s^4), 0 beyond rho_max.
 
@@ -54,7 +54,7 @@ def khatib_magnitude(rho: float, gains: FieldGains) -> float:
     return gains.k_r * (1.0 / rho - 1.0 / gains.rho_max_m) / (rho * rho)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def repulsion(
     px: float, py: float, pz: float, kinds: np.ndarray, data: np.ndarray, gains: FieldGains
 ) -> tuple:
@@ -67,7 +67,7 @@ def repulsion(
     rho_min = np.inf
     nx = ny = nz = 0.0
     for i in range(kinds.shape[0]):
-        d, gx, gy, gz = signed_distance(kinds[i], data[i], px, py, pz)
+        d, gx, gy, gz = distance_to(kinds, data, i, px, py, pz)
         rho = d - gains.radius_m
         if gains.sum_obstacles:
             mag = khatib_magnitude(rho, gains)
@@ -82,7 +82,13 @@ def repulsion(
     return fx, fy, fz, rho_min
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
+def _damping(outputs: np.ndarray, i: int, gains: FieldGains) -> float:
+    """Eq. (33) damping of axis i (its sign is applied by the caller), in m/s^4."""
+    return gains.k_vel * outputs[i, 1] + gains.k_acc * outputs[i, 2] + gains.k_jerk * outputs[i, 3]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def field_command(
     outputs: np.ndarray, goal: np.ndarray, kinds: np.ndarray, data: np.ndarray, gains: FieldGains
 ) -> tuple:
@@ -92,18 +98,11 @@ def field_command(
     ``output_derivatives``). ``goal`` (4,): x, y, z (m), psi (rad).
     """
     fx, fy, fz, rho = repulsion(outputs[0, 0], outputs[1, 0], outputs[2, 0], kinds, data, gains)
-    rep = (fx, fy, fz)
-    v = [0.0, 0.0, 0.0]
-    for i in range(3):
-        v[i] = (
-            -gains.k_a * (outputs[i, 0] - goal[i])
-            + rep[i]
-            - gains.k_vel * outputs[i, 1]
-            - gains.k_acc * outputs[i, 2]
-            - gains.k_jerk * outputs[i, 3]
-        )
+    v1 = -gains.k_a * (outputs[0, 0] - goal[0]) + fx - _damping(outputs, 0, gains)
+    v2 = -gains.k_a * (outputs[1, 0] - goal[1]) + fy - _damping(outputs, 1, gains)
+    v3 = -gains.k_a * (outputs[2, 0] - goal[2]) + fz - _damping(outputs, 2, gains)
     v4 = -gains.k_y * wrap_angle(outputs[3, 0] - goal[3]) - gains.k_psi * outputs[3, 1]
-    return v[0], v[1], v[2], v4, rho
+    return v1, v2, v3, v4, rho
 
 
 def closed_loop_polynomials(gains: FieldGains) -> tuple[np.ndarray, np.ndarray]:

@@ -15,16 +15,16 @@ from numba import njit
 
 from quadfield.control.feedback_linearization import (
     FL_OK,
-    linearizing_inputs,
-    output_derivatives,
-    singularity,
+    linearizing_inputs_trig,
+    output_derivatives_trig,
+    singularity_trig,
 )
 from quadfield.control.references import evaluate_reference
 from quadfield.model import state as S
 from quadfield.model.allocation import forces_from_inputs
-from quadfield.model.dynamics import plant_derivative
+from quadfield.model.dynamics import plant_derivative_trig
 from quadfield.model.flatness import extended_state_from_flat
-from quadfield.model.frames import wrap_angle
+from quadfield.model.frames import attitude_trig, wrap_angle
 from quadfield.navigation.potential import field_command
 from quadfield.sim import signals as G
 from quadfield.sim.integrators import axpy, rk4_combine
@@ -68,7 +68,7 @@ class LoopConfig(NamedTuple):
     """A position farther than this from the origin stops the run as diverged (m)."""
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _outputs_from_chain(xs: np.ndarray, outs: np.ndarray) -> None:
     for i in range(3):
         for k in range(4):
@@ -79,7 +79,7 @@ def _outputs_from_chain(xs: np.ndarray, outs: np.ndarray) -> None:
     outs[3, 3] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _tracking_command(t, outs, ref, gains_c, refbuf) -> tuple:
     """Eq. (21): v_i = y_id^(r) + sum_j c_j e_i^(j), e = y_d - y."""
     evaluate_reference(ref.kind, ref.breaks_s, ref.coeffs, ref.circle, t, refbuf)
@@ -94,51 +94,44 @@ def _tracking_command(t, outs, ref, gains_c, refbuf) -> tuple:
     return v[0], v[1], v[2], v[3]
 
 
-@njit(cache=True)
-def closed_loop_rhs(t, xs, cfg, vp, gains, goal, kinds, data, ref, gains_c, work, out) -> tuple:
+@njit(cache=True, error_model="numpy", inline="always")
+def closed_loop_rhs(
+    t, xs, cfg, vp, gains, goal, kinds, data, ref, gains_c, outs, refbuf, xm, out, want_inputs
+):
     """d/dt of the 14 closed-loop states into ``out``.
 
-    Returns (fl_status, rho (m), U1~ (N/s^2), U2, U3, U4 (N)). ``work`` is a scratch record
-    (outs (4,4), refbuf (4,5), xm (14,)); after the call ``work.xm`` holds the model view of
-    the state (for the chain plant reconstructed by flatness) and ``work.outs`` the outputs.
+    Returns (fl_status, rho (m), U1~ (N/s^2), U2, U3, U4 (N)). Scratch arrays: ``outs``
+    (4, 4), ``refbuf`` (4, 5), ``xm`` (14,); after the call ``outs`` holds the outputs and,
+    when ``want_inputs``, ``xm`` the model view of the state (for the chain plant
+    reconstructed by flatness) and the inputs are returned. The model plant always computes
+    them; the chain plant needs them only to show them.
     """
-    outs, xm = work.outs, work.xm
     if cfg.plant == PLANT_MODEL:
-        output_derivatives(xs, vp, outs)
-        for i in range(S.N_EXTENDED):
-            xm[i] = xs[i]
+        tr = attitude_trig(xs[S.PHI], xs[S.THETA], xs[S.PSI])
+        output_derivatives_trig(xs, tr, vp, outs)
     else:
         _outputs_from_chain(xs, outs)
-        for i in range(3):
-            xm[i] = xs[i]
-        extended_state_from_flat(
-            xs[S.C_VEL : S.C_VEL + 3],
-            xs[S.C_ACC : S.C_ACC + 3],
-            xs[S.C_JERK : S.C_JERK + 3],
-            xs[S.C_PSI],
-            xs[S.C_PSI_DOT],
-            vp,
-            xm,
-        )
 
     if cfg.guidance == GUIDANCE_FIELD:
         v1, v2, v3, v4, rho = field_command(outs, goal, kinds, data, gains)
     else:
-        v1, v2, v3, v4 = _tracking_command(t, outs, ref, gains_c, work.refbuf)
+        v1, v2, v3, v4 = _tracking_command(t, outs, ref, gains_c, refbuf)
         _, d, _, _, _ = nearest_obstacle(kinds, data, outs[0, 0], outs[1, 0], outs[2, 0])
         rho = d - gains.radius_m
 
-    status = singularity(xm, cfg.min_thrust_N, cfg.min_cos)
-    if status != FL_OK:
-        for i in range(S.N_EXTENDED):
-            out[i] = 0.0
-        return status, rho, 0.0, 0.0, 0.0, 0.0
-    Ut1, U2, U3, U4 = linearizing_inputs(xm, v1, v2, v3, v4, vp)
-
+    status, Ut1, U2, U3, U4 = FL_OK, 0.0, 0.0, 0.0, 0.0
     if cfg.plant == PLANT_MODEL:
-        plant_derivative(xs, xs[S.U1], U2, U3, U4, vp, out)
+        status = singularity_trig(xs, tr, cfg.min_thrust_N, cfg.min_cos)
+        if status != FL_OK:
+            out[:] = 0.0
+            return status, rho, 0.0, 0.0, 0.0, 0.0
+        Ut1, U2, U3, U4 = linearizing_inputs_trig(xs, tr, v1, v2, v3, v4, vp)
+        plant_derivative_trig(xs, tr, xs[S.U1], U2, U3, U4, vp, out)
         out[S.U1] = xs[S.ETA]
         out[S.ETA] = Ut1
+        if want_inputs:
+            for i in range(S.N_EXTENDED):
+                xm[i] = xs[i]
     else:
         for i in range(9):
             out[S.C_POS + i] = xs[S.C_VEL + i]
@@ -147,19 +140,26 @@ def closed_loop_rhs(t, xs, cfg, vp, gains, goal, kinds, data, ref, gains_c, work
         out[S.C_JERK + 2] = v3
         out[S.C_PSI] = xs[S.C_PSI_DOT]
         out[S.C_PSI_DOT] = v4
+        if want_inputs:
+            for i in range(3):
+                xm[i] = xs[i]
+            extended_state_from_flat(
+                xs[S.C_VEL : S.C_VEL + 3],
+                xs[S.C_ACC : S.C_ACC + 3],
+                xs[S.C_JERK : S.C_JERK + 3],
+                xs[S.C_PSI],
+                xs[S.C_PSI_DOT],
+                vp,
+                xm,
+            )
+            trm = attitude_trig(xm[S.PHI], xm[S.THETA], xm[S.PSI])
+            Ut1, U2, U3, U4 = linearizing_inputs_trig(xm, trm, v1, v2, v3, v4, vp)
     return status, rho, Ut1, U2, U3, U4
 
 
-class Work(NamedTuple):
-    """Scratch buffers of the loop (no allocation per step)."""
-
-    outs: np.ndarray
-    refbuf: np.ndarray
-    xm: np.ndarray
-
-
-@njit(cache=True)
-def _record(row, t, xm, rho, Ut1, U2, U3, U4) -> None:
+@njit(cache=True, error_model="numpy")
+def _record(rows, n, t, xm, rho, Ut1, U2, U3, U4) -> None:
+    row = rows[n]
     row[G.COL_T] = t
     for i in range(S.N_EXTENDED):
         row[G.COL_STATE + i] = xm[i]
@@ -175,7 +175,44 @@ def _record(row, t, xm, rho, Ut1, U2, U3, U4) -> None:
     row[G.COL_UT1] = Ut1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
+def _norm3(a: float, b: float, c: float) -> float:
+    return math.sqrt(a * a + b * b + c * c)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _accumulate(metrics, t, dt, x, xm, outs, rho, U2, U3, U4, goal, cfg, last) -> None:
+    """Update the in-loop metrics (``signals.M_*``) with the state at a step start."""
+    metrics[G.M_STEPS] += 1
+    if rho < metrics[G.M_MIN_RHO]:
+        metrics[G.M_MIN_RHO] = rho
+    if rho <= 0.0 and math.isnan(metrics[G.M_COLLISION_T]):
+        metrics[G.M_COLLISION_T] = t
+    U1 = xm[S.U1]
+    metrics[G.M_THRUST_MIN] = min(metrics[G.M_THRUST_MIN], U1)
+    metrics[G.M_THRUST_MAX] = max(metrics[G.M_THRUST_MAX], U1)
+    F1, F2, F3, F4 = forces_from_inputs(U1, U2, U3, U4)
+    f_min = min(min(F1, F2), min(F3, F4))
+    metrics[G.M_MIN_ROTOR_F] = min(metrics[G.M_MIN_ROTOR_F], f_min)
+    if f_min < 0.0:
+        metrics[G.M_INFEASIBLE_STEPS] += 1
+    metrics[G.M_MAX_ROLL] = max(metrics[G.M_MAX_ROLL], abs(xm[S.PHI]))
+    metrics[G.M_MAX_PITCH] = max(metrics[G.M_MAX_PITCH], abs(xm[S.THETA]))
+    speed = _norm3(xm[S.VX], xm[S.VY], xm[S.VZ])
+    metrics[G.M_MAX_SPEED] = max(metrics[G.M_MAX_SPEED], speed)
+    dist = _norm3(x[0] - goal[0], x[1] - goal[1], x[2] - goal[2])
+    yaw_err = abs(wrap_angle(xm[S.PSI] - goal[3]))
+    if yaw_err <= cfg.goal_yaw_tolerance_rad:
+        if math.isnan(metrics[G.M_T_YAW]):
+            metrics[G.M_T_YAW] = t
+        if dist <= cfg.goal_tolerance_m and math.isnan(metrics[G.M_T_GOAL]):
+            metrics[G.M_T_GOAL] = t
+    if not last:
+        jerk_sq = outs[0, 3] * outs[0, 3] + outs[1, 3] * outs[1, 3] + outs[2, 3] * outs[2, 3]
+        metrics[G.M_JERK_SQ] += jerk_sq * dt
+
+
+@njit(cache=True, error_model="numpy")
 def run_loop(x0, cfg, vp, gains, goal, kinds, data, ref, gains_c, rows, metrics) -> tuple:
     """Integrate the closed loop from ``x0`` (14,) for ``cfg.n_steps`` RK4 steps.
 
@@ -186,9 +223,9 @@ def run_loop(x0, cfg, vp, gains, goal, kinds, data, ref, gains_c, rows, metrics)
     n = x0.shape[0]
     x = x0.copy()
     xn = np.empty(n)
-    tmp = np.empty(n)
+    stage_x = np.empty(n)
     k1, k2, k3, k4 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    work = Work(np.zeros((4, 4)), np.zeros((4, 5)), np.zeros(S.N_EXTENDED))
+    outs, refbuf, xm = np.zeros((4, 4)), np.zeros((4, 5)), np.zeros(S.N_EXTENDED)
     dt = cfg.dt_s
 
     metrics[:] = 0.0
@@ -203,72 +240,58 @@ def run_loop(x0, cfg, vp, gains, goal, kinds, data, ref, gains_c, rows, metrics)
     status = STATUS_COMPLETED
     n_rows = 0
     t = 0.0
-    for k in range(cfg.n_steps + 1):
+    stage = 0
+    k = 0
+    # One call site for the closed loop (compiled once): four RK4 stages per step, the
+    # controller evaluated at each like a continuous-time model.
+    while True:
         t = k * dt
+        if stage == 0:
+            ts, kout = t, k1
+            for i in range(n):
+                stage_x[i] = x[i]
+        elif stage == 1:
+            ts, kout = t + 0.5 * dt, k2
+            axpy(x, 0.5 * dt, k1, stage_x)
+        elif stage == 2:
+            ts, kout = t + 0.5 * dt, k3
+            axpy(x, 0.5 * dt, k2, stage_x)
+        else:
+            ts, kout = t + dt, k4
+            axpy(x, dt, k3, stage_x)
         st, rho, Ut1, U2, U3, U4 = closed_loop_rhs(
-            t, x, cfg, vp, gains, goal, kinds, data, ref, gains_c, work, k1
+            ts, stage_x, cfg, vp, gains, goal, kinds, data, ref, gains_c, outs, refbuf, xm, kout,
+            stage == 0,
         )
-        xm = work.xm
-        if k % cfg.output_every == 0 and n_rows < rows.shape[0]:
-            _record(rows[n_rows], t, xm, rho, Ut1, U2, U3, U4)
-            n_rows += 1
+        last = k == cfg.n_steps
+        if stage == 0:
+            if k % cfg.output_every == 0 and n_rows < rows.shape[0]:
+                _record(rows, n_rows, t, xm, rho, Ut1, U2, U3, U4)
+                n_rows += 1
+            if st == FL_OK:
+                _accumulate(metrics, t, dt, x, xm, outs, rho, U2, U3, U4, goal, cfg, last)
         if st != FL_OK:
             status = STATUS_SINGULAR
             break
-
-        # metrics at the step start
-        metrics[G.M_STEPS] += 1
-        if rho < metrics[G.M_MIN_RHO]:
-            metrics[G.M_MIN_RHO] = rho
-        if rho <= 0.0 and math.isnan(metrics[G.M_COLLISION_T]):
-            metrics[G.M_COLLISION_T] = t
-        U1 = xm[S.U1]
-        metrics[G.M_THRUST_MIN] = min(metrics[G.M_THRUST_MIN], U1)
-        metrics[G.M_THRUST_MAX] = max(metrics[G.M_THRUST_MAX], U1)
-        F1, F2, F3, F4 = forces_from_inputs(U1, U2, U3, U4)
-        f_min = min(min(F1, F2), min(F3, F4))
-        metrics[G.M_MIN_ROTOR_F] = min(metrics[G.M_MIN_ROTOR_F], f_min)
-        if f_min < 0.0:
-            metrics[G.M_INFEASIBLE_STEPS] += 1
-        metrics[G.M_MAX_ROLL] = max(metrics[G.M_MAX_ROLL], abs(xm[S.PHI]))
-        metrics[G.M_MAX_PITCH] = max(metrics[G.M_MAX_PITCH], abs(xm[S.THETA]))
-        speed = math.sqrt(xm[S.VX] ** 2 + xm[S.VY] ** 2 + xm[S.VZ] ** 2)
-        metrics[G.M_MAX_SPEED] = max(metrics[G.M_MAX_SPEED], speed)
-        jerk_sq = work.outs[0, 3] ** 2 + work.outs[1, 3] ** 2 + work.outs[2, 3] ** 2
-        dist = math.sqrt((x[0] - goal[0]) ** 2 + (x[1] - goal[1]) ** 2 + (x[2] - goal[2]) ** 2)
-        yaw_err = abs(wrap_angle(xm[S.PSI] - goal[3]))
-        if yaw_err <= cfg.goal_yaw_tolerance_rad:
-            if math.isnan(metrics[G.M_T_YAW]):
-                metrics[G.M_T_YAW] = t
-            if dist <= cfg.goal_tolerance_m and math.isnan(metrics[G.M_T_GOAL]):
-                metrics[G.M_T_GOAL] = t
-        if k == cfg.n_steps:
+        if last:
             break
-        metrics[G.M_JERK_SQ] += jerk_sq * dt
-
-        # remaining RK4 stages, controller at each
-        axpy(x, 0.5 * dt, k1, tmp)
-        s2 = closed_loop_rhs(t + 0.5 * dt, tmp, cfg, vp, gains, goal, kinds, data, ref, gains_c, work, k2)[0]
-        axpy(x, 0.5 * dt, k2, tmp)
-        s3 = closed_loop_rhs(t + 0.5 * dt, tmp, cfg, vp, gains, goal, kinds, data, ref, gains_c, work, k3)[0]
-        axpy(x, dt, k3, tmp)
-        s4 = closed_loop_rhs(t + dt, tmp, cfg, vp, gains, goal, kinds, data, ref, gains_c, work, k4)[0]
-        if s2 != FL_OK or s3 != FL_OK or s4 != FL_OK:
-            status = STATUS_SINGULAR
-            break
+        if stage < 3:
+            stage += 1
+            continue
+        stage = 0
         rk4_combine(x, dt, k1, k2, k3, k4, xn)
-
         finite = True
         for i in range(n):
             if not math.isfinite(xn[i]):
                 finite = False
-        step = math.sqrt((xn[0] - x[0]) ** 2 + (xn[1] - x[1]) ** 2 + (xn[2] - x[2]) ** 2)
-        if not finite or math.sqrt(xn[0] ** 2 + xn[1] ** 2 + xn[2] ** 2) > cfg.divergence_m:
+        if not finite or _norm3(xn[0], xn[1], xn[2]) > cfg.divergence_m:
             status = STATUS_DIVERGED
             t = (k + 1) * dt
             break
-        metrics[G.M_PATH] += step
-        x[:] = xn
+        metrics[G.M_PATH] += _norm3(xn[0] - x[0], xn[1] - x[1], xn[2] - x[2])
+        for i in range(n):
+            x[i] = xn[i]
+        k += 1
     if status == STATUS_COMPLETED and not math.isnan(metrics[G.M_COLLISION_T]):
         status = STATUS_COLLIDED
     return n_rows, status, t

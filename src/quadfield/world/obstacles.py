@@ -17,24 +17,33 @@ ROW = 8
 KIND_NAMES = {SPHERE: "sphere", VERTICAL_CYLINDER: "cylinder"}
 
 
-@njit(cache=True)
-def signed_distance(kind: int, row: np.ndarray, px: float, py: float, pz: float) -> tuple:
-    """Signed distance (m) from point p to one obstacle surface (negative inside) and the unit
-    gradient ``(nx, ny, nz)``: the direction from the closest surface point to p.
+@njit(cache=True, error_model="numpy", inline="always")
+def distance_to(kinds: np.ndarray, data: np.ndarray, i: int, px: float, py: float, pz: float) -> tuple:
+    """Signed distance (m) from point p to the surface of obstacle ``i`` (negative inside) and
+    the unit gradient ``(nx, ny, nz)``: the direction from the closest surface point to p.
 
-    At the exact centre (axis) the gradient is undefined; +x is returned.
+    At the exact centre (axis) the gradient is undefined; +x is returned. Takes the whole
+    world and an index so the compiled loop makes no array views.
     """
-    if kind == SPHERE:
-        dx, dy, dz = px - row[0], py - row[1], pz - row[2]
+    if kinds[i] == SPHERE:
+        dx, dy, dz = px - data[i, 0], py - data[i, 1], pz - data[i, 2]
     else:
-        dx, dy, dz = px - row[0], py - row[1], 0.0
+        dx, dy, dz = px - data[i, 0], py - data[i, 1], 0.0
     norm = math.sqrt(dx * dx + dy * dy + dz * dz)
     if norm == 0.0:
-        return -row[3], 1.0, 0.0, 0.0
-    return norm - row[3], dx / norm, dy / norm, dz / norm
+        return -data[i, 3], 1.0, 0.0, 0.0
+    return norm - data[i, 3], dx / norm, dy / norm, dz / norm
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
+def signed_distance(kind: int, row: np.ndarray, px: float, py: float, pz: float) -> tuple:
+    """Signed distance (m) from p to one obstacle given as ``kind`` and its data ``row`` (8,),
+    and the unit gradient (nx, ny, nz) pointing from the closest surface point to p."""
+    kinds = np.array([kind])
+    return distance_to(kinds, row.reshape(1, -1), 0, px, py, pz)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def nearest_obstacle(kinds: np.ndarray, data: np.ndarray, px: float, py: float, pz: float) -> tuple:
     """Nearest obstacle to p: (index, signed distance (m), nx, ny, nz). Index -1 if none.
 
@@ -42,7 +51,7 @@ def nearest_obstacle(kinds: np.ndarray, data: np.ndarray, px: float, py: float, 
     """
     best, best_d, bx, by, bz = -1, np.inf, 0.0, 0.0, 0.0
     for i in range(kinds.shape[0]):
-        d, nx, ny, nz = signed_distance(kinds[i], data[i], px, py, pz)
+        d, nx, ny, nz = distance_to(kinds, data, i, px, py, pz)
         if d < best_d:
             best, best_d, bx, by, bz = i, d, nx, ny, nz
     return best, best_d, bx, by, bz
