@@ -10,12 +10,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import tomli_w
 from pydantic import ValidationError
 
 from quadfield.control.linear import check_hurwitz, coefficients_from_poles
 from quadfield.errors import InputError
 from quadfield.navigation.potential import FieldGains, closed_loop_polynomials
+from quadfield.scenario import toml_writer
 from quadfield.scenario.schema import Scenario, steps_ratio
 from quadfield.vehicles.params import VehicleParams, check_params, load_preset
 from quadfield.world.obstacles import signed_distance
@@ -273,6 +273,6 @@ def scenario_to_toml(scenario: Scenario) -> str:
     data = scenario.model_dump(mode="json", exclude_none=True)
     if not data.get("obstacles"):
         data.pop("obstacles", None)
-    return tomli_w.dumps(data)
+    return toml_writer.dumps(data)
 
 

@@ -51,19 +51,29 @@ class Result:
     def to_csv(self, path: str | Path) -> Path:
         """Write the trajectory as CSV (header row, SI units), atomically. Returns the path."""
         header = ",".join(TRAJECTORY_COLUMNS)
-        return _atomic_write(
+        return atomic_write(
             Path(path), lambda f: np.savetxt(f, self.rows, delimiter=",", header=header, comments="", fmt="%.10g")
         )
 
     def metrics_json(self) -> str:
         """The metrics as JSON text (non-finite numbers as null)."""
-        clean = {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in self.metrics.items()}
-        return json.dumps(clean, indent=2) + "\n"
+        return json.dumps(json_safe(self.metrics), indent=2) + "\n"
 
     def write_metrics(self, path: str | Path) -> Path:
         """Write ``metrics.json`` atomically. Returns the path."""
         text = self.metrics_json()
-        return _atomic_write(Path(path), lambda f: f.write(text), binary=False)
+        return atomic_write(Path(path), lambda f: f.write(text), binary=False)
+
+
+def json_safe(value: Any) -> Any:
+    """``value`` with every non-finite float (inf, NaN) replaced by None, recursively."""
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 def units(name: str) -> str:
@@ -71,8 +81,9 @@ def units(name: str) -> str:
     return UNITS[name]
 
 
-def _atomic_write(path: Path, write: Any, binary: bool = False) -> Path:
-    """Write through a temporary file in the same folder, then rename (no half-written file)."""
+def atomic_write(path: Path, write: Any, binary: bool = False) -> Path:
+    """Write ``path`` through ``write(file)`` on a temporary file in the same folder, then
+    rename: readers never see a half-written file. Returns the path."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:

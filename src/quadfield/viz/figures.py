@@ -11,16 +11,17 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import matplotlib
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-from matplotlib.patches import Circle  # noqa: E402
-
-from quadfield.sim.result import Result  # noqa: E402
+from quadfield.sim.result import Result
 
 STYLES = ({"color": "tab:blue", "ls": "-"}, {"color": "tab:red", "ls": "--"})
+
+
+def new_figure(width_in: float, height_in: float) -> Figure:
+    """A Figure (inches) drawn without pyplot: no GUI backend, nothing global to close."""
+    return Figure(figsize=(width_in, height_in))
 
 
 def _as_list(results: Result | Sequence[Result]) -> list[Result]:
@@ -31,31 +32,34 @@ def _label(result: Result) -> str:
     return f"{result.scenario.name} ({result.plant})"
 
 
-def _obstacle_circles(ax: Any, scenario: Any, plane: str) -> None:
+def obstacle_sections(ax: Any, scenario: Any, plane: str) -> None:
     """Draw each obstacle's section in ``plane`` ("xy", "xz" or "yz") with its C-obstacle and
     influence radius."""
     r = scenario.navigation.radius_m
     rho_max = scenario.navigation.rho_max_m
     axes = {"xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}[plane]
-    for obs in scenario.obstacles:
+    for n, obs in enumerate(scenario.obstacles):
+        labels = ("obstacle", "C-obstacle (+ r)", "influence (+ r + ρ_max)") if n == 0 else (None,) * 3
         if obs.type == "cylinder" and plane != "xy":
             i = axes[0]
             c = obs.center_m[i]
-            for half, style in ((obs.radius_m, "-"), (obs.radius_m + r, "--"), (obs.radius_m + r + rho_max, ":")):
-                ax.axvspan(c - half, c + half, color="0.5", alpha=0.25 if style == "-" else 0.0, lw=0)
-                for edge in (c - half, c + half):
-                    ax.axvline(edge, color="0.4", ls=style, lw=0.8)
+            ax.axvspan(c - obs.radius_m, c + obs.radius_m, color="0.55", alpha=0.6, lw=0, label=labels[0])
+            for half, style, label in ((obs.radius_m + r, "--", labels[1]), (obs.radius_m + r + rho_max, ":", labels[2])):
+                ax.axvline(c - half, color="0.3", ls=style, lw=0.9, label=label)
+                ax.axvline(c + half, color="0.3", ls=style, lw=0.9)
             continue
         centre = [obs.center_m[axes[0]], obs.center_m[axes[1]]]
-        ax.add_patch(Circle(centre, obs.radius_m, color="0.55", alpha=0.6, lw=0))
-        ax.add_patch(Circle(centre, obs.radius_m + r, fill=False, ls="--", color="0.3", lw=0.9))
-        ax.add_patch(Circle(centre, obs.radius_m + r + rho_max, fill=False, ls=":", color="0.3", lw=0.9))
+        ax.add_patch(Circle(centre, obs.radius_m, color="0.55", alpha=0.6, lw=0, label=labels[0]))
+        ax.add_patch(Circle(centre, obs.radius_m + r, fill=False, ls="--", color="0.3", lw=0.9, label=labels[1]))
+        ax.add_patch(
+            Circle(centre, obs.radius_m + r + rho_max, fill=False, ls=":", color="0.3", lw=0.9, label=labels[2])
+        )
 
 
 def _plane(ax: Any, results: list[Result], plane: str, styles: Sequence[dict] | None) -> None:
     i, j = {"xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}[plane]
     scenario = results[0].scenario
-    _obstacle_circles(ax, scenario, plane)
+    obstacle_sections(ax, scenario, plane)
     for k, res in enumerate(results):
         style = (styles or STYLES)[k % len(styles or STYLES)]
         ax.plot(res.position_m[:, i], res.position_m[:, j], label=_label(res), lw=1.6, **style)
@@ -74,7 +78,9 @@ def plot_xy(
 ) -> Figure:
     """Path(s) in the horizontal plane (m) with obstacles, start and goal (report fig. 6)."""
     res = _as_list(results)
-    fig, ax = plt.subplots(figsize=(6.4, 6.0), layout="constrained")
+    fig = new_figure(6.4, 6.0)
+    ax = fig.subplots()
+    fig.subplots_adjust(left=0.12, right=0.97, bottom=0.09, top=0.93)
     _plane(ax, res, "xy", styles)
     ax.legend(loc="best", fontsize=8)
     ax.set_title(title or f"{res[0].scenario.name}: xy path")
@@ -86,7 +92,9 @@ def plot_xz_yz(
 ) -> Figure:
     """Path(s) in the xz and yz planes (m) with obstacle sections (report fig. 7)."""
     res = _as_list(results)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.8), layout="constrained")
+    fig = new_figure(11.0, 4.8)
+    axes = fig.subplots(1, 2)
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.11, top=0.88, wspace=0.2)
     for ax, plane in zip(axes, ("xz", "yz"), strict=True):
         _plane(ax, res, plane, styles)
     axes[0].legend(loc="best", fontsize=8)
@@ -99,7 +107,9 @@ def plot_outputs(
 ) -> Figure:
     """x, y, z (m), psi (rad) and the clearance rho (m) against t (s) (report fig. 11–12)."""
     res = _as_list(results)
-    fig, axes = plt.subplots(5, 1, figsize=(7.5, 10), sharex=True, layout="constrained")
+    fig = new_figure(7.5, 10.0)
+    axes = fig.subplots(5, 1, sharex=True)
+    fig.subplots_adjust(left=0.12, right=0.97, bottom=0.06, top=0.94, hspace=0.12)
     goal = res[0].scenario.goal
     targets = [*goal.position_m, goal.yaw_rad, None]
     for ax, name, unit, target in zip(
@@ -121,11 +131,10 @@ def plot_outputs(
 
 
 def save(fig: Figure, path: str | Path, dpi: int = 110) -> Path:
-    """Save a figure to ``path`` (PNG or anything matplotlib writes), then close it."""
+    """Save a figure to ``path`` (PNG or anything matplotlib writes) atomically."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
     fig.savefig(tmp, dpi=dpi)
     tmp.replace(path)
-    plt.close(fig)
     return path

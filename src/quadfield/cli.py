@@ -1,0 +1,157 @@
+"""The ``quadfield`` command line: a thin layer over the library API.
+
+Bad input (a scenario, a key, a value) prints one line naming the file, the key and the
+problem, and exits with code 2; no traceback.
+"""
+
+from __future__ import annotations
+
+import sys
+from enum import Enum
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from quadfield.errors import InputError
+
+app = typer.Typer(
+    name="quadfield",
+    help="Quadrotor navigation: feedback linearization and artificial potential fields.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+console = Console()
+err_console = Console(stderr=True)
+
+
+class Plant(str, Enum):
+    """Which plant the controller drives."""
+
+    model = "model"
+    chain = "chain"
+
+
+def _fail(exc: InputError) -> None:
+    err_console.print(f"[bold red]error:[/] {exc.message}", highlight=False, soft_wrap=True)
+    raise typer.Exit(code=2)
+
+
+SetOption = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--set",
+        help="Override a scenario key: --set gains.k_a=5 (dotted for tables, TOML values).",
+        metavar="KEY=VALUE",
+    ),
+]
+
+
+@app.command()
+def run(
+    scenario: Annotated[str, typer.Argument(help="A built-in name (see `scenarios`) or a TOML file.")],
+    plant: Annotated[Plant, typer.Option(help="model: eq. (4) + FL; chain: ideal integrators.")] = Plant.model,
+    out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/run"),
+    set_: SetOption = None,
+    figures: Annotated[bool, typer.Option(help="Write the PNG figures.")] = True,
+) -> None:
+    """Run one scenario: writes metrics.json, trajectory.csv and figures into --out."""
+    from quadfield.scenario.loader import load_scenario
+    from quadfield.sim.simulate import simulate
+
+    try:
+        sc = load_scenario(scenario, set_ or [])
+    except InputError as exc:
+        _fail(exc)
+    result = simulate(sc, plant.value)
+    written = [result.write_metrics(out / "metrics.json"), result.to_csv(out / "trajectory.csv")]
+    if figures:
+        from quadfield.viz.figures import plot_outputs, plot_xy, plot_xz_yz, save
+
+        written.append(save(plot_xy(result), out / "xy.png"))
+        written.append(save(plot_xz_yz(result), out / "xz_yz.png"))
+        written.append(save(plot_outputs(result), out / "outputs.png"))
+    _print_metrics(result.metrics, f"{sc.name} ({plant.value})")
+    for path in written:
+        console.print(f"wrote {path}", highlight=False)
+    if result.metrics["status"] in ("singular", "diverged"):
+        err_console.print(
+            f"[yellow]warning:[/] the run stopped early at t = {result.metrics['end_time_s']:.3f} s "
+            f"({result.metrics['status']}); outputs up to then were written."
+        )
+
+
+def _print_metrics(metrics: dict, title: str) -> None:
+    table = Table(title=title, show_header=True, header_style="bold")
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    for key, value in metrics.items():
+        text = "—" if value is None else f"{value:.6g}" if isinstance(value, float) else str(value)
+        table.add_row(key, text)
+    console.print(table)
+
+
+@app.command()
+def paper(
+    out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/paper"),
+) -> None:
+    """Reproduce the report's MATLAB part: Sim 1–3 on both plants, the k_a study, figures, report.md."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from quadfield import paper as reproduction
+
+    plan = reproduction.planned_runs()
+    with Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=err_console,
+        transient=False,
+    ) as progress:
+        task = progress.add_task("simulating", total=len(plan) + 1)
+        runs = reproduction.run_all(lambda label: progress.update(task, advance=1, description=label))
+        progress.update(task, description="figures and report")
+        paths = reproduction.write_outputs(runs, out)
+        progress.update(task, advance=1, description="done")
+    console.print(f"wrote {len(paths)} files into {out}/ (see {out / 'report.md'})", highlight=False)
+
+
+@app.command()
+def scenarios() -> None:
+    """List the built-in scenarios."""
+    from quadfield.scenario.loader import builtin_names, load_scenario
+
+    table = Table(show_header=True, header_style="bold")
+    table.add_column("name")
+    table.add_column("description")
+    for name in builtin_names():
+        table.add_row(name, load_scenario(name).description)
+    console.print(table)
+
+
+@app.command()
+def show(
+    scenario: Annotated[str, typer.Argument(help="A built-in name or a TOML file.")],
+    set_: SetOption = None,
+) -> None:
+    """Print a scenario as complete TOML (every default filled in) that `run` accepts."""
+    from quadfield.scenario.loader import load_scenario, scenario_to_toml
+
+    try:
+        sc = load_scenario(scenario, set_ or [])
+    except InputError as exc:
+        _fail(exc)
+    sys.stdout.write(scenario_to_toml(sc))
+
+
+def main() -> None:
+    """Entry point of the ``quadfield`` command."""
+    app()
+
+
+if __name__ == "__main__":
+    main()
