@@ -9,6 +9,7 @@ The public API::
     quadfield.plot_xy(result)
 """
 
+from quadfield import _jit_cache  # noqa: F401  (before any kernel is defined)
 from quadfield.errors import InputError
 from quadfield.scenario import Scenario, builtin_names, load_scenario, scenario_to_toml
 from quadfield.sim import Result, read_csv, simulate

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+import mpmath
 import numpy as np
 import pytest
 import sympy as sp
@@ -115,7 +116,6 @@ class Symbolic:
         self._derivs = sp.lambdify(args, derivs, modules="math", cse=True)
         self._l = sp.lambdify(args, list(self.l), modules="math", cse=True)
         self._J = sp.lambdify(args, list(self.J), modules="math", cse=True)
-        self._det = sp.lambdify(args, self.det, modules="math", cse=True)
 
     @staticmethod
     def _param_values(vp) -> tuple[float, ...]:
@@ -142,7 +142,11 @@ class Symbolic:
         return np.array(self._l(*args)), np.array(self._J(*args)).reshape(4, 4)
 
     def determinant(self, xs, vp) -> float:
-        return float(self._det(*xs, *self._param_values(vp)))
+        """det of the symbolic J~ at xs, in 40-digit arithmetic (the expanded symbolic
+        determinant loses digits to cancellation in floating point)."""
+        _, J = self.drift_and_matrix(xs, vp)
+        with mpmath.workdps(40):
+            return float(mpmath.det(mpmath.matrix(J.tolist())))
 
 
 @pytest.fixture(scope="module")
@@ -211,16 +215,19 @@ def test_output_derivatives_match_lie_derivatives(sym, xs, vp):
 def test_decoupling_matrix_and_drift_match_symbolic(sym, xs, vp):
     J, drift = decoupling_matrix(xs, vp)
     drift_sym, J_sym = sym.drift_and_matrix(xs, vp)
-    _assert_columns_close(J, J_sym, rtol=1e-10)
+    _assert_columns_close(J[:, :3], J_sym[:, :3], rtol=1e-12)
+    # The U4 column is the difference of two forward evaluations whose yaw rows differ by
+    # d/Iz ~ 1e-6 (report preset) against a drift of order 1: about 6 digits cancel.
+    _assert_columns_close(J[:, 3:], J_sym[:, 3:], rtol=1e-9)
     np.testing.assert_allclose(drift, drift_sym, rtol=1e-10, atol=1e-10 * np.abs(drift_sym).max())
 
 
 @pytest.mark.parametrize(("xs", "vp"), CASES)
 def test_determinant_formula_matches_symbolic_det(sym, xs, vp):
     det_sym = sym.determinant(xs, vp)
-    assert determinant_formula(xs, vp) == pytest.approx(det_sym, rel=1e-10)
+    assert determinant_formula(xs, vp) == pytest.approx(det_sym, rel=1e-13)
     J, _ = decoupling_matrix(xs, vp)
-    assert _det(J) == pytest.approx(det_sym, rel=1e-10)
+    assert _det(J) == pytest.approx(det_sym, rel=1e-9)
 
 
 @pytest.mark.parametrize(("xs", "vp"), CASES)

@@ -1,0 +1,37 @@
+"""Where compiled kernels are cached.
+
+Numba's ``cache=True`` checks only the source file of each function, but the closed loop
+inlines kernels from many files: editing one of them would leave a stale compiled loop.
+Unless ``NUMBA_CACHE_DIR`` is set, the cache lives in a folder keyed by a hash of the whole
+package's source, so any change to any kernel recompiles everything once.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+
+def source_digest(package_dir: Path) -> str:
+    """SHA-1 (first 16 hex digits) of every ``.py`` file of the package, in path order."""
+    digest = hashlib.sha1()
+    for path in sorted(package_dir.rglob("*.py")):
+        digest.update(str(path.relative_to(package_dir)).encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def configure() -> str | None:
+    """Point numba's cache at the source-keyed folder; returns it (None if the user set one)."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return None
+    import numba
+
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    folder = base / "quadfield" / f"numba-{source_digest(Path(__file__).parent)}"
+    numba.config.CACHE_DIR = str(folder)
+    return str(folder)
+
+
+configure()
