@@ -27,6 +27,7 @@ def __getattr__(name: str):  # plotting pulls in matplotlib: import it only when
         return getattr(figures, name)
     raise AttributeError(f"module 'quadfield' has no attribute {name!r}")
 
+
 __all__ = [
     "InputError",
     "Result",

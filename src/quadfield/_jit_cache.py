@@ -30,7 +30,7 @@ def configure() -> str | None:
 
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     folder = base / "quadfield" / f"numba-{source_digest(Path(__file__).parent)}"
-    numba.config.CACHE_DIR = str(folder)
+    numba.config.CACHE_DIR = str(folder)  # type: ignore[attr-defined]
     return str(folder)
 
 

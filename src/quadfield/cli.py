@@ -7,7 +7,7 @@ problem, and exits with code 2; no traceback.
 from __future__ import annotations
 
 import sys
-from enum import Enum
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
 
@@ -28,7 +28,7 @@ console = Console()
 err_console = Console(stderr=True)
 
 
-class Plant(str, Enum):
+class Plant(StrEnum):
     """Which plant the controller drives."""
 
     model = "model"
@@ -52,8 +52,12 @@ SetOption = Annotated[
 
 @app.command()
 def run(
-    scenario: Annotated[str, typer.Argument(help="A built-in name (see `scenarios`) or a TOML file.")],
-    plant: Annotated[Plant, typer.Option(help="model: eq. (4) + FL; chain: ideal integrators.")] = Plant.model,
+    scenario: Annotated[
+        str, typer.Argument(help="A built-in name (see `scenarios`) or a TOML file.")
+    ],
+    plant: Annotated[
+        Plant, typer.Option(help="model: eq. (4) + FL; chain: ideal integrators.")
+    ] = Plant.model,
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/run"),
     set_: SetOption = None,
     figures: Annotated[bool, typer.Option(help="Write the PNG figures.")] = True,
@@ -113,11 +117,15 @@ def paper(
         transient=False,
     ) as progress:
         task = progress.add_task("simulating", total=len(plan) + 1)
-        runs = reproduction.run_all(lambda label: progress.update(task, advance=1, description=label))
+        runs = reproduction.run_all(
+            lambda label: progress.update(task, advance=1, description=label)
+        )
         progress.update(task, description="figures and report")
         paths = reproduction.write_outputs(runs, out)
         progress.update(task, advance=1, description="done")
-    console.print(f"wrote {len(paths)} files into {out}/ (see {out / 'report.md'})", highlight=False)
+    console.print(
+        f"wrote {len(paths)} files into {out}/ (see {out / 'report.md'})", highlight=False
+    )
 
 
 @app.command()

@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
@@ -89,11 +90,33 @@ def write_figures(runs: PaperRuns, out: Path) -> list[Path]:
             for sim in (1, 2, 3)
         }
         what = f"{gain_set} gains, model (blue) vs chain (red dashed)"
-        paths.append(save(plot_xy(pair[1], title=f"Sim 1 xy, {what} (fig. 6)"), out / f"fig06_sim1_xy_{gain_set}.png"))
-        paths.append(save(plot_xz_yz(pair[2], title=f"Sim 2 xz / yz, {what} (fig. 7)"), out / f"fig07_sim2_xz_yz_{gain_set}.png"))
-        paths.append(save(plot_outputs(pair[1], title=f"Sim 1 [x, y, z, ψ] vs t, {gain_set} gains (fig. 11)"), out / f"fig11_sim1_outputs_{gain_set}.png"))
-        paths.append(save(plot_outputs(pair[2], title=f"Sim 2 [x, y, z, ψ] vs t, {gain_set} gains (fig. 12)"), out / f"fig12_sim2_outputs_{gain_set}.png"))
-        paths.append(save(plot_xy(pair[3], title=f"Sim 3 xy, {what}"), out / f"sim3_xy_{gain_set}.png"))
+        paths.append(
+            save(
+                plot_xy(pair[1], title=f"Sim 1 xy, {what} (fig. 6)"),
+                out / f"fig06_sim1_xy_{gain_set}.png",
+            )
+        )
+        paths.append(
+            save(
+                plot_xz_yz(pair[2], title=f"Sim 2 xz / yz, {what} (fig. 7)"),
+                out / f"fig07_sim2_xz_yz_{gain_set}.png",
+            )
+        )
+        paths.append(
+            save(
+                plot_outputs(pair[1], title=f"Sim 1 [x, y, z, ψ] vs t, {gain_set} gains (fig. 11)"),
+                out / f"fig11_sim1_outputs_{gain_set}.png",
+            )
+        )
+        paths.append(
+            save(
+                plot_outputs(pair[2], title=f"Sim 2 [x, y, z, ψ] vs t, {gain_set} gains (fig. 12)"),
+                out / f"fig12_sim2_outputs_{gain_set}.png",
+            )
+        )
+        paths.append(
+            save(plot_xy(pair[3], title=f"Sim 3 xy, {what}"), out / f"sim3_xy_{gain_set}.png")
+        )
     paths.append(save(_k_a_figure(runs), out / "k_a_study.png"))
     return paths
 
@@ -141,8 +164,8 @@ def _claims(runs: PaperRuns) -> list[str]:
     jerk = {k: r.metrics["jerk_rms_mps3"] for k, r in runs.k_a.items()}
     reached = {k: r.metrics["time_to_goal_s"] for k, r in runs.k_a.items()}
     ks = sorted(errs)
-    slower = all(errs[a] > errs[b] for a, b in zip(ks, ks[1:], strict=False))
-    smoother = all(jerk[a] < jerk[b] for a, b in zip(ks, ks[1:], strict=False))
+    slower = all(errs[a] > errs[b] for a, b in pairwise(ks))
+    smoother = all(jerk[a] < jerk[b] for a, b in pairwise(ks))
     lines.append(
         f"- **Smaller k_a: smoother, slower** — error at 60 s falls as k_a grows: "
         f"{'yes' if slower else 'no'}; RMS jerk rises with k_a: {'yes' if smoother else 'no'}."
@@ -150,7 +173,7 @@ def _claims(runs: PaperRuns) -> list[str]:
     not_reached = [k for k in ks if reached[k] is None]
     tol = sim1.scenario.tolerances.goal_m
     lines.append(
-        f"- **\"With k_a < 3 it does not converge within 60 s\"** — runs that never come within "
+        f'- **"With k_a < 3 it does not converge within 60 s"** — runs that never come within '
         f"{tol} m of the goal: k_a ∈ {{{', '.join(f'{k:g}' for k in not_reached)}}}. "
         + (
             "Confirmed for k_a < 3; note that k_a = 3 itself also ends outside the tolerance."
@@ -250,7 +273,15 @@ def report_markdown(runs: PaperRuns) -> str:
     for name in names:
         dev = deviation(runs.results[(name, "model")], runs.results[(name, "chain")])
         lines.append(f"| {name} | {dev['position_m']:.2e} | {dev['psi']:.2e} | {dev['U1']:.2e} |")
-    lines += ["", "## The report's claims", "", *_claims(runs), "", "## k_a study (Sim 1, table gains otherwise)", ""]
+    lines += [
+        "",
+        "## The report's claims",
+        "",
+        *_claims(runs),
+        "",
+        "## k_a study (Sim 1, table gains otherwise)",
+        "",
+    ]
     lines += [
         "| k_a | error at 60 s (m) | time to goal (s) | RMS jerk (m/s³) | path length (m) |",
         "|---|---|---|---|---|",
@@ -264,7 +295,13 @@ def report_markdown(runs: PaperRuns) -> str:
     lines += ["", "## The report's figures against ours (Sim 1)", "", *_figure_comparison(runs), ""]
     lines += ["## Figures", ""]
     for gain_set in GAIN_SETS:
-        for stem in ("fig06_sim1_xy", "fig07_sim2_xz_yz", "fig11_sim1_outputs", "fig12_sim2_outputs", "sim3_xy"):
+        for stem in (
+            "fig06_sim1_xy",
+            "fig07_sim2_xz_yz",
+            "fig11_sim1_outputs",
+            "fig12_sim2_outputs",
+            "sim3_xy",
+        ):
             lines.append(f"![{stem} {gain_set}]({stem}_{gain_set}.png)")
     lines.append("![k_a study](k_a_study.png)")
     return "\n".join(lines) + "\n"

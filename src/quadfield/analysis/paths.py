@@ -17,7 +17,14 @@ def acceleration(result: Result) -> np.ndarray:
 
     vp = vehicle_params(result.scenario, f"scenario '{result.scenario.name}'")
     phi, theta, psi = result.phi, result.theta, result.psi
-    cf, sf, ct, st, cp, sp = (np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi))
+    cf, sf, ct, st, cp, sp = (
+        np.cos(phi),
+        np.sin(phi),
+        np.cos(theta),
+        np.sin(theta),
+        np.cos(psi),
+        np.sin(psi),
+    )
     z_B = np.stack([cp * st * cf + sp * sf, sp * st * cf - cp * sf, ct * cf], axis=1)
     acc = z_B * (result.U1 / vp.mass_kg)[:, None]
     acc[:, 2] -= vp.gravity_m_per_s2

@@ -23,10 +23,9 @@ FL_SINGULAR_THRUST = 1
 FL_SINGULAR_ROLL = 2
 FL_SINGULAR_PITCH = 3
 
-_JIT = {"cache": True, "error_model": "numpy", "inline": "always"}
 
 
-@njit(**_JIT)
+@njit(cache=True, error_model="numpy", inline="always")
 def model_terms(x: np.ndarray, vp) -> tuple:
     """Drift of the body rates without drag or inputs: (a_p, a_q, a_r) in rad/s^2."""
     p, q, r = x[S.P], x[S.Q], x[S.R]
@@ -38,7 +37,7 @@ def model_terms(x: np.ndarray, vp) -> tuple:
     return a_p, a_q, a_r
 
 
-@njit(**_JIT)
+@njit(cache=True, error_model="numpy", inline="always")
 def output_derivatives_trig(x: np.ndarray, tr: Trig, vp, out: np.ndarray) -> None:
     """``output_derivatives`` with the attitude's trigonometry ``tr`` already computed."""
     m, g = vp.mass_kg, vp.gravity_m_per_s2
@@ -69,7 +68,7 @@ def output_derivatives(x: np.ndarray, vp, out: np.ndarray) -> None:
     output_derivatives_trig(x, attitude_trig(x[S.PHI], x[S.THETA], x[S.PSI]), vp, out)
 
 
-@njit(**_JIT)
+@njit(cache=True, error_model="numpy", inline="always")
 def singularity_trig(x: np.ndarray, tr: Trig, min_thrust_N: float, min_cos: float) -> int:
     """``singularity`` with the attitude's trigonometry ``tr`` already computed."""
     if not x[S.U1] > min_thrust_N:
@@ -92,7 +91,7 @@ def singularity(x: np.ndarray, min_thrust_N: float, min_cos: float) -> int:
     return singularity_trig(x, tr, min_thrust_N, min_cos)
 
 
-@njit(**_JIT)
+@njit(cache=True, error_model="numpy", inline="always")
 def linearizing_inputs_trig(
     x: np.ndarray, tr: Trig, v1: float, v2: float, v3: float, v4: float, vp
 ) -> tuple:
@@ -117,7 +116,9 @@ def linearizing_inputs_trig(
     # yaw: psi'' = (phi_dot theta_dot + s(phi) q_dot + c(phi) r_dot)/c(theta)
     #              + psi_dot theta_dot tan(theta), solved for r_dot
     phi_dot, theta_dot, psi_dot = euler_rates_from_trig(tr, p, q, r)
-    r_dot = ((v4 - psi_dot * theta_dot * tr.tt) * tr.ct - phi_dot * theta_dot - tr.sf * q_dot) / tr.cf
+    r_dot = (
+        (v4 - psi_dot * theta_dot * tr.tt) * tr.ct - phi_dot * theta_dot - tr.sf * q_dot
+    ) / tr.cf
     U4 = (r_dot - a_r) * Iz / vp.yaw_moment_coeff_m
     return Ut1, U2, U3, U4
 

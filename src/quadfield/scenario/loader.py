@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import copy
-import math
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -99,7 +98,9 @@ def apply_override(raw: dict[str, Any], assignment: str, where: str) -> None:
         last = i == len(parts) - 1
         if isinstance(node, list):
             if not part.isdigit() or int(part) >= len(node):
-                raise InputError(where, key, f"--set: '{part}' is not an index of a list of {len(node)}")
+                raise InputError(
+                    where, key, f"--set: '{part}' is not an index of a list of {len(node)}"
+                )
             if last:
                 node[int(part)] = parse_value(text.strip())
             else:
@@ -170,7 +171,9 @@ def _fastest_pole(scenario: Scenario, where: str) -> float:
             check_hurwitz(pos[::-1][:-1], "position")
             check_hurwitz(yaw[::-1][:-1], "yaw")
         except ValueError as exc:
-            raise InputError(where, "gains", f"the obstacle-free closed loop is unstable: {exc}") from None
+            raise InputError(
+                where, "gains", f"the obstacle-free closed loop is unstable: {exc}"
+            ) from None
         roots = np.concatenate([np.roots(pos), np.roots(yaw)])
     else:
         if scenario.tracking is None:
@@ -202,7 +205,9 @@ def check_scenario(scenario: Scenario, where: str) -> None:
         )
     if steps_ratio(scenario.output_dt_s, scenario.dt_s) is None:
         raise InputError(
-            where, "output_dt_s", f"{scenario.output_dt_s} s is not a whole multiple of dt_s = {scenario.dt_s} s"
+            where,
+            "output_dt_s",
+            f"{scenario.output_dt_s} s is not a whole multiple of dt_s = {scenario.dt_s} s",
         )
     if steps_ratio(scenario.duration_s, scenario.output_dt_s) is None:
         raise InputError(
@@ -250,7 +255,9 @@ def obstacle_arrays(obstacles: list[Any]) -> tuple[np.ndarray, np.ndarray]:
     return kinds, data
 
 
-def load_scenario(name_or_path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
+def load_scenario(
+    name_or_path: str | Path, overrides: list[str] | tuple[str, ...] = ()
+) -> Scenario:
     """Load a scenario by built-in name or TOML path, apply ``key=value`` overrides, validate.
 
     Raises InputError with one message naming the file, the key and the problem.
@@ -274,5 +281,3 @@ def scenario_to_toml(scenario: Scenario) -> str:
     if not data.get("obstacles"):
         data.pop("obstacles", None)
     return toml_writer.dumps(data)
-
-

@@ -260,7 +260,20 @@ def run_loop(x0, cfg, vp, gains, goal, kinds, data, ref, gains_c, rows, metrics)
             ts, kout = t + dt, k4
             axpy(x, dt, k3, stage_x)
         st, rho, Ut1, U2, U3, U4 = closed_loop_rhs(
-            ts, stage_x, cfg, vp, gains, goal, kinds, data, ref, gains_c, outs, refbuf, xm, kout,
+            ts,
+            stage_x,
+            cfg,
+            vp,
+            gains,
+            goal,
+            kinds,
+            data,
+            ref,
+            gains_c,
+            outs,
+            refbuf,
+            xm,
+            kout,
             stage == 0,
         )
         last = k == cfg.n_steps

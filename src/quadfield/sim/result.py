@@ -52,7 +52,10 @@ class Result:
         """Write the trajectory as CSV (header row, SI units), atomically. Returns the path."""
         header = ",".join(TRAJECTORY_COLUMNS)
         return atomic_write(
-            Path(path), lambda f: np.savetxt(f, self.rows, delimiter=",", header=header, comments="", fmt="%.10g")
+            Path(path),
+            lambda f: np.savetxt(
+                f, self.rows, delimiter=",", header=header, comments="", fmt="%.10g"
+            ),
         )
 
     def metrics_json(self) -> str:

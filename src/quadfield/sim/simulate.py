@@ -22,7 +22,9 @@ def simulate(scenario: Scenario, plant: str = "model") -> Result:
     guidance law. Only output steps are stored (every ``output_dt_s``).
     """
     if plant not in PLANTS:
-        raise InputError("simulate", "plant", f"unknown plant {plant!r}; use one of {sorted(PLANTS)}")
+        raise InputError(
+            "simulate", "plant", f"unknown plant {plant!r}; use one of {sorted(PLANTS)}"
+        )
     vp = vehicle_params(scenario, f"scenario '{scenario.name}'")
     cfg = loop_config(scenario, plant)
     kinds, data = obstacle_arrays(scenario.obstacles)

@@ -39,20 +39,39 @@ def obstacle_sections(ax: Any, scenario: Any, plane: str) -> None:
     rho_max = scenario.navigation.rho_max_m
     axes = {"xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}[plane]
     for n, obs in enumerate(scenario.obstacles):
-        labels = ("obstacle", "C-obstacle (+ r)", "influence (+ r + ρ_max)") if n == 0 else (None,) * 3
+        labels = (
+            ("obstacle", "C-obstacle (+ r)", "influence (+ r + ρ_max)") if n == 0 else (None,) * 3
+        )
         if obs.type == "cylinder" and plane != "xy":
             i = axes[0]
             c = obs.center_m[i]
-            ax.axvspan(c - obs.radius_m, c + obs.radius_m, color="0.55", alpha=0.6, lw=0, label=labels[0])
-            for half, style, label in ((obs.radius_m + r, "--", labels[1]), (obs.radius_m + r + rho_max, ":", labels[2])):
+            ax.axvspan(
+                c - obs.radius_m, c + obs.radius_m, color="0.55", alpha=0.6, lw=0, label=labels[0]
+            )
+            for half, style, label in (
+                (obs.radius_m + r, "--", labels[1]),
+                (obs.radius_m + r + rho_max, ":", labels[2]),
+            ):
                 ax.axvline(c - half, color="0.3", ls=style, lw=0.9, label=label)
                 ax.axvline(c + half, color="0.3", ls=style, lw=0.9)
             continue
-        centre = [obs.center_m[axes[0]], obs.center_m[axes[1]]]
+        centre = (obs.center_m[axes[0]], obs.center_m[axes[1]])
         ax.add_patch(Circle(centre, obs.radius_m, color="0.55", alpha=0.6, lw=0, label=labels[0]))
-        ax.add_patch(Circle(centre, obs.radius_m + r, fill=False, ls="--", color="0.3", lw=0.9, label=labels[1]))
         ax.add_patch(
-            Circle(centre, obs.radius_m + r + rho_max, fill=False, ls=":", color="0.3", lw=0.9, label=labels[2])
+            Circle(
+                centre, obs.radius_m + r, fill=False, ls="--", color="0.3", lw=0.9, label=labels[1]
+            )
+        )
+        ax.add_patch(
+            Circle(
+                centre,
+                obs.radius_m + r + rho_max,
+                fill=False,
+                ls=":",
+                color="0.3",
+                lw=0.9,
+                label=labels[2],
+            )
         )
 
 
@@ -74,7 +93,10 @@ def _plane(ax: Any, results: list[Result], plane: str, styles: Sequence[dict] | 
 
 
 def plot_xy(
-    results: Result | Sequence[Result], *, title: str | None = None, styles: Sequence[dict] | None = None
+    results: Result | Sequence[Result],
+    *,
+    title: str | None = None,
+    styles: Sequence[dict] | None = None,
 ) -> Figure:
     """Path(s) in the horizontal plane (m) with obstacles, start and goal (report fig. 6)."""
     res = _as_list(results)
@@ -88,7 +110,10 @@ def plot_xy(
 
 
 def plot_xz_yz(
-    results: Result | Sequence[Result], *, title: str | None = None, styles: Sequence[dict] | None = None
+    results: Result | Sequence[Result],
+    *,
+    title: str | None = None,
+    styles: Sequence[dict] | None = None,
 ) -> Figure:
     """Path(s) in the xz and yz planes (m) with obstacle sections (report fig. 7)."""
     res = _as_list(results)
@@ -103,7 +128,10 @@ def plot_xz_yz(
 
 
 def plot_outputs(
-    results: Result | Sequence[Result], *, title: str | None = None, styles: Sequence[dict] | None = None
+    results: Result | Sequence[Result],
+    *,
+    title: str | None = None,
+    styles: Sequence[dict] | None = None,
 ) -> Figure:
     """x, y, z (m), psi (rad) and the clearance rho (m) against t (s) (report fig. 11–12)."""
     res = _as_list(results)

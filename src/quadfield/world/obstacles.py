@@ -18,7 +18,9 @@ KIND_NAMES = {SPHERE: "sphere", VERTICAL_CYLINDER: "cylinder"}
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def distance_to(kinds: np.ndarray, data: np.ndarray, i: int, px: float, py: float, pz: float) -> tuple:
+def distance_to(
+    kinds: np.ndarray, data: np.ndarray, i: int, px: float, py: float, pz: float
+) -> tuple:
     """Signed distance (m) from point p to the surface of obstacle ``i`` (negative inside) and
     the unit gradient ``(nx, ny, nz)``: the direction from the closest surface point to p.
 

@@ -1,0 +1,645 @@
+"""quadfield benchmarks: simulation speed, compilation, CLI start-up and memory.
+
+Run with ``make bench`` (or ``.venv/bin/python benchmarks/run.py``). Prints a table and writes
+JSON to ``benchmarks/results/latest.json``. Every figure is a median over repeated runs, each
+in a clean state (see benchmarks/README.md). Targets are shown beside the figures with
+pass/fail, but the script exits 0 whatever they say: shared machines are noisy.
+
+Options::
+
+    --repeat N       samples per warm row (default 7)
+    --quick          3 samples per warm row and no cold-compile rows (about 30 s)
+    --cold-repeat N  samples per cold-compile row (default 1; each costs a full compilation)
+    --json PATH      where to write the JSON (default benchmarks/results/latest.json)
+
+All measuring happens in child processes started with this interpreter, so the parent never
+imports numba and every ``NUMBA_CACHE_DIR`` setting is honoured exactly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import gc
+import importlib.metadata
+import importlib.util
+import json
+import os
+import platform
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+RESULTS = HERE / "results"
+WARM_CACHE = RESULTS / "numba-cache"
+"""Persistent numba cache for the warm rows (git-ignored; numba refreshes stale entries)."""
+
+SCENARIO = "report-sim1"
+MARK = "QUADFIELD-BENCH "
+"""Prefix of the one stdout line through which a worker process returns its JSON."""
+
+TARGETS = {
+    "sim_report_sim1_60s_s": 0.050,
+    "sim_chain_60s_s": 0.050,
+    "cli_run_warm_s": 1.5,
+    "cli_run_peak_rss_mb": 300.0,
+}
+"""Upper bounds (pass when the median is at or below)."""
+
+PEERS = [
+    {
+        "name": "JAX simulator, one compiled call",
+        "seconds_for_60_s": 0.18,
+        "note": "500 Hz, explicit Euler steps (30 000 steps)",
+    },
+    {
+        "name": "popular pure-Python simulator",
+        "seconds_for_60_s": 20.0,
+        "note": "interpreted step loop",
+    },
+]
+"""Figures the project quotes for scale; not measured by this script."""
+
+RSS_WRAPPER = """\
+import json, resource, subprocess, sys
+proc = subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+print(json.dumps({"rc": proc.returncode, "ru_maxrss": usage.ru_maxrss,
+                  "stderr": proc.stderr.decode(errors="replace")[-2000:]}))
+"""
+"""A tiny parent for exactly one CLI child, so RUSAGE_CHILDREN.ru_maxrss is that child's peak."""
+
+
+# --------------------------------------------------------------------------------------------
+# worker side (runs in a child process)
+# --------------------------------------------------------------------------------------------
+
+
+def _emit(payload: dict[str, Any]) -> None:
+    sys.stdout.write(MARK + json.dumps(payload) + "\n")
+    sys.stdout.flush()
+
+
+def _worker_first() -> None:
+    """Import quadfield and time the first ``simulate`` call (compiles or loads the cache)."""
+    t0 = time.perf_counter()
+    import quadfield
+
+    import_s = time.perf_counter() - t0
+    scenario = quadfield.load_scenario(SCENARIO)
+    t1 = time.perf_counter()
+    result = quadfield.simulate(scenario)
+    first_s = time.perf_counter() - t1
+    _emit({"import_s": import_s, "first_call_s": first_s, "status": result.metrics["status"]})
+
+
+def _pin_one_cpu() -> int | None:
+    if not hasattr(os, "sched_setaffinity"):
+        return None
+    try:
+        cpu = min(os.sched_getaffinity(0))
+        os.sched_setaffinity(0, {cpu})
+    except OSError:
+        return None
+    return cpu
+
+
+def _worker_sim(repeat: int) -> None:
+    """Time ``simulate`` on both plants after a warm-up call on each (one CPU, one thread)."""
+    cpu = _pin_one_cpu()
+    import quadfield
+
+    scenario = quadfield.load_scenario(SCENARIO)
+    t0 = time.perf_counter()
+    warm = {plant: quadfield.simulate(scenario, plant) for plant in ("model", "chain")}
+    warmup_s = time.perf_counter() - t0
+    samples: dict[str, list[float]] = {"model": [], "chain": []}
+    for _ in range(repeat):
+        for plant in ("model", "chain"):  # interleaved, so drift hits both alike
+            gc.collect()
+            t = time.perf_counter()
+            quadfield.simulate(scenario, plant)
+            samples[plant].append(time.perf_counter() - t)
+    rows = warm["model"].rows
+    _emit(
+        {
+            "pinned_cpu": cpu,
+            "warmup_s": warmup_s,
+            "samples": samples,
+            "status": {plant: r.metrics["status"] for plant, r in warm.items()},
+            "duration_s": scenario.duration_s,
+            "dt_s": scenario.dt_s,
+            "output_dt_s": scenario.output_dt_s,
+            "rows_shape": list(rows.shape),
+            "rows_itemsize": rows.itemsize,
+            "rows_nbytes": rows.nbytes,
+        }
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# parent side
+# --------------------------------------------------------------------------------------------
+
+
+class BenchError(RuntimeError):
+    """A measurement that could not be taken (the child failed)."""
+
+
+def child_env(cache_dir: Path) -> dict[str, str]:
+    """Environment of every child: one BLAS/numba thread, Agg backend, the given numba cache."""
+    env = dict(os.environ)
+    env.update(
+        OPENBLAS_NUM_THREADS="1",
+        OMP_NUM_THREADS="1",
+        MKL_NUM_THREADS="1",
+        NUMBA_NUM_THREADS="1",
+        MPLBACKEND="Agg",
+        NUMBA_CACHE_DIR=str(cache_dir),
+        PYTHONDONTWRITEBYTECODE="1",
+    )
+    return env
+
+
+def run_worker(kind: str, cache_dir: Path, *extra: str, timeout: float = 600) -> dict[str, Any]:
+    """Start this script as a worker of ``kind`` and return the JSON it reports."""
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", kind, *extra]
+    proc = subprocess.run(
+        cmd, env=child_env(cache_dir), capture_output=True, text=True, timeout=timeout
+    )
+    for line in reversed(proc.stdout.splitlines()):
+        if line.startswith(MARK):
+            return json.loads(line[len(MARK) :])
+    raise BenchError(f"worker {kind!r} failed (rc {proc.returncode}): {proc.stderr.strip()[-800:]}")
+
+
+def cli_command() -> list[str]:
+    """The ``quadfield`` command: the repository's .venv binary, else this interpreter's."""
+    candidates = [REPO / ".venv" / "bin" / "quadfield", Path(sys.executable).parent / "quadfield"]
+    for path in candidates:
+        if path.is_file() and os.access(path, os.X_OK):
+            return [str(path)]
+    return [sys.executable, "-m", "quadfield.cli"]
+
+
+def time_cli(cli: list[str], cache_dir: Path, *flags: str) -> float:
+    """Wall time (s) of ``quadfield run SCENARIO --out TMP [flags]`` as a fresh process."""
+    with tempfile.TemporaryDirectory(prefix="quadfield-bench-out-") as out:
+        cmd = [*cli, "run", SCENARIO, "--out", out, *flags]
+        t = time.perf_counter()
+        proc = subprocess.run(cmd, env=child_env(cache_dir), capture_output=True, text=True)
+        elapsed = time.perf_counter() - t
+    if proc.returncode != 0:
+        raise BenchError(
+            f"`{' '.join(cmd)}` exited {proc.returncode}: {proc.stderr.strip()[-800:]}"
+        )
+    return elapsed
+
+
+def peak_rss_mb(cli: list[str], cache_dir: Path) -> float:
+    """Peak resident memory (MiB) of one ``quadfield run SCENARIO`` child, via a tiny wrapper."""
+    with tempfile.TemporaryDirectory(prefix="quadfield-bench-out-") as out:
+        cmd = [sys.executable, "-c", RSS_WRAPPER, *cli, "run", SCENARIO, "--out", out]
+        proc = subprocess.run(cmd, env=child_env(cache_dir), capture_output=True, text=True)
+    try:
+        info = json.loads(proc.stdout.strip().splitlines()[-1])
+    except (IndexError, json.JSONDecodeError) as exc:
+        raise BenchError(f"RSS wrapper failed: {proc.stderr.strip()[-800:]}") from exc
+    if info["rc"] != 0:
+        raise BenchError(f"`quadfield run` exited {info['rc']}: {info['stderr'].strip()}")
+    scale = 1.0 if sys.platform == "darwin" else 1024.0  # ru_maxrss: bytes on macOS, KiB here
+    return info["ru_maxrss"] * scale / 2**20
+
+
+def summary(samples: list[float], unit: str, target: float | None = None, note: str = "") -> dict:
+    """Median, min, max of ``samples`` and the target verdict (median <= target)."""
+    row: dict[str, Any] = {"unit": unit, "n": len(samples), "note": note}
+    if samples:
+        row.update(
+            median=statistics.median(samples),
+            min=min(samples),
+            max=max(samples),
+            samples=samples,
+        )
+    else:
+        row.update(median=None, min=None, max=None, samples=[])
+    row["target_max"] = target
+    row["pass"] = None if target is None or not samples else row["median"] <= target
+    return row
+
+
+def skipped(unit: str, why: str) -> dict:
+    """A row that was not measured, with the reason."""
+    row = summary([], unit, note=why)
+    row["skipped"] = True
+    return row
+
+
+def package_versions() -> dict[str, str | None]:
+    """Installed versions, read from metadata (nothing is imported)."""
+    out: dict[str, str | None] = {}
+    for name in ("quadfield", "numpy", "numba", "llvmlite", "matplotlib", "pydantic", "typer"):
+        try:
+            out[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def cpu_model() -> str:
+    """The CPU model name (Linux /proc/cpuinfo; platform.processor() elsewhere)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.lower().startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def git_revision() -> dict[str, Any] | None:
+    """Commit and dirty flag of the checkout being measured, when git is there."""
+    try:
+        head = subprocess.run(
+            ["git", "-C", str(REPO), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+        dirty = subprocess.run(
+            ["git", "-C", str(REPO), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if head.returncode != 0:
+        return None
+    return {"commit": head.stdout.strip(), "dirty": bool(dirty.stdout.strip())}
+
+
+def machine_info() -> dict[str, Any]:
+    """Where the figures were taken."""
+    affinity = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
+    return {
+        "cpu_count": os.cpu_count(),
+        "cpus_available": len(affinity) if affinity is not None else os.cpu_count(),
+        "cpu_model": cpu_model(),
+        "platform": platform.platform(),
+        "machine": platform.machine(),
+        "python": platform.python_version(),
+        "python_implementation": platform.python_implementation(),
+        "python_executable": sys.executable,
+        "numba": package_versions()["numba"],
+        "numpy": package_versions()["numpy"],
+        "versions": package_versions(),
+        "load_average_start": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
+    }
+
+
+class Progress:
+    """One line per step on stderr, so a long cold compilation is not mistaken for a hang."""
+
+    def __init__(self, console: Any, total: int) -> None:
+        self.console, self.total, self.done = console, total, 0
+
+    def step(self, text: str) -> None:
+        """Announce the next step."""
+        self.done += 1
+        self.console.print(f"[dim][{self.done}/{self.total}][/] {text}", highlight=False)
+
+
+def measure(args: argparse.Namespace, console: Any) -> dict[str, Any]:
+    """Take every measurement; return the rows (name -> summary) and extra facts."""
+    cli = cli_command()
+    rows: dict[str, dict] = {}
+    extra: dict[str, Any] = {"cli_command": cli, "scenario": SCENARIO}
+    repeat, cold = args.repeat, args.cold_repeat
+    progress = Progress(console, total=7)
+    RESULTS.mkdir(parents=True, exist_ok=True)
+
+    def guarded(name: str, unit: str, fn: Any) -> None:
+        try:
+            fn()
+        except (BenchError, subprocess.SubprocessError, OSError) as exc:
+            console.print(f"[red]  {name}: {exc}[/]", highlight=False)
+            rows[name] = skipped(unit, f"failed: {exc}")
+
+    # 1. compile_s: empty cache dirs; the last one, now filled, becomes the warm cache
+    progress.step(
+        f"compile_s: first simulate() with an empty numba cache, x{cold} (about 20-30 s each)"
+        if cold
+        else "priming the warm numba cache"
+    )
+
+    def do_compile() -> None:
+        samples, imports = [], []
+        for _ in range(cold):
+            fresh = Path(tempfile.mkdtemp(prefix="quadfield-bench-cold-"))
+            info = run_worker("first", fresh)
+            samples.append(info["first_call_s"])
+            imports.append(info["import_s"])
+            shutil.rmtree(WARM_CACHE, ignore_errors=True)
+            shutil.move(str(fresh), WARM_CACHE)
+        rows["compile_s"] = summary(
+            samples, "s", note="first simulate() call, nothing cached (fresh process)"
+        )
+        if not cold:
+            rows["compile_s"] = skipped("s", "skipped (--quick / --cold-repeat 0)")
+            t = time.perf_counter()
+            run_worker("first", WARM_CACHE)
+            extra["warm_cache_priming_s"] = time.perf_counter() - t
+        extra["import_s_cold"] = imports
+
+    guarded("compile_s", "s", do_compile)
+
+    # 2. cache_load_s: fresh processes, warm cache
+    progress.step(f"cache_load_s: first simulate() with a warm cache, x{repeat}")
+
+    def do_cache_load() -> None:
+        samples, imports = [], []
+        for _ in range(repeat):
+            info = run_worker("first", WARM_CACHE)
+            samples.append(info["first_call_s"])
+            imports.append(info["import_s"])
+        rows["cache_load_s"] = summary(
+            samples, "s", note="first simulate() call, cache loaded (fresh process)"
+        )
+        rows["import_s"] = summary(imports, "s", note="`import quadfield` in a fresh process")
+
+    guarded("cache_load_s", "s", do_cache_load)
+
+    # 3. the compiled loop itself
+    progress.step(f"sim_*_60s_s: simulate() after warm-up, one CPU, x{repeat} per plant")
+
+    def do_sim() -> None:
+        info = run_worker("sim", WARM_CACHE, "--repeat", str(repeat))
+        extra["sim"] = {k: v for k, v in info.items() if k != "samples"}
+        duration, dt = info["duration_s"], info["dt_s"]
+        n_steps = round(duration / dt)
+        for plant, name in (("model", "sim_report_sim1_60s_s"), ("chain", "sim_chain_60s_s")):
+            status = info["status"][plant]
+            note = f"plant={plant}, {n_steps} RK4 steps, status {status}"
+            if status != "completed":
+                console.print(f"[yellow]  warning: {name} run ended as {status}[/]")
+            rows[name] = summary(info["samples"][plant], "s", TARGETS[name], note)
+        s = info["samples"]["model"]
+        rows["realtime_factor"] = summary(
+            [duration / x for x in s], "x", note=f"{duration:g} s simulated / wall time (model)"
+        )
+        rows["steps_per_s"] = summary(
+            [n_steps / x for x in s], "1/s", note="RK4 steps per second, 4 controller calls each"
+        )
+        n, cols = info["rows_shape"]
+        rows["stored_rows_bytes"] = summary(
+            [float(info["rows_nbytes"])],
+            "B",
+            note=f"result.rows = {n} x {cols} x {info['rows_itemsize']} B "
+            f"(output steps only; every step would be {n_steps + 1} rows)",
+        )
+
+    guarded("sim_report_sim1_60s_s", "s", do_sim)
+
+    # 4. the CLI, cold
+    progress.step(
+        f"cli_run_cold_s: `quadfield run` with an empty numba cache, x{cold} (about 20-30 s each)"
+        if cold
+        else "cli_run_cold_s: skipped"
+    )
+
+    def do_cli_cold() -> None:
+        if not cold:
+            rows["cli_run_cold_s"] = skipped("s", "skipped (--quick / --cold-repeat 0)")
+            return
+        samples = []
+        for _ in range(cold):
+            with tempfile.TemporaryDirectory(prefix="quadfield-bench-cold-") as fresh:
+                samples.append(time_cli(cli, Path(fresh)))
+        rows["cli_run_cold_s"] = summary(samples, "s", note="end to end, nothing cached")
+
+    guarded("cli_run_cold_s", "s", do_cli_cold)
+
+    # 5. the CLI, warm (with and without figures, interleaved)
+    progress.step(f"cli_run_warm_s: `quadfield run` with a warm cache, x{repeat} (+ --no-figures)")
+
+    def do_cli_warm() -> None:
+        time_cli(cli, WARM_CACHE)  # untimed: file-system caches, matplotlib font cache
+        warm, bare = [], []
+        for _ in range(repeat):
+            warm.append(time_cli(cli, WARM_CACHE))
+            bare.append(time_cli(cli, WARM_CACHE, "--no-figures"))
+        rows["cli_run_warm_s"] = summary(
+            warm, "s", TARGETS["cli_run_warm_s"], "end to end: metrics, CSV, 3 PNG figures"
+        )
+        rows["cli_run_warm_no_figures_s"] = summary(
+            bare, "s", note="end to end with --no-figures (no matplotlib)"
+        )
+
+    guarded("cli_run_warm_s", "s", do_cli_warm)
+
+    # 6. memory
+    n_rss = max(1, min(repeat, 3))
+    progress.step(f"cli_run_peak_rss_mb: peak RSS of one warm `quadfield run`, x{n_rss}")
+
+    def do_rss() -> None:
+        samples = [peak_rss_mb(cli, WARM_CACHE) for _ in range(n_rss)]
+        rows["cli_run_peak_rss_mb"] = summary(
+            samples,
+            "MiB",
+            TARGETS["cli_run_peak_rss_mb"],
+            "getrusage(RUSAGE_CHILDREN) of one child",
+        )
+
+    guarded("cli_run_peak_rss_mb", "MiB", do_rss)
+    progress.step("done")
+    return {"rows": rows, "extra": extra}
+
+
+ORDER = [
+    "sim_report_sim1_60s_s",
+    "realtime_factor",
+    "steps_per_s",
+    "sim_chain_60s_s",
+    "compile_s",
+    "cache_load_s",
+    "import_s",
+    "cli_run_cold_s",
+    "cli_run_warm_s",
+    "cli_run_warm_no_figures_s",
+    "cli_run_peak_rss_mb",
+    "stored_rows_bytes",
+]
+
+
+def fmt(value: float | None, unit: str) -> str:
+    """A figure for the table."""
+    if value is None:
+        return "—"
+    if unit == "B":
+        return f"{value:,.0f}"
+    if unit in ("1/s", "x") and value >= 1000:
+        return f"{value:,.0f}"
+    if unit == "s" and value < 1:
+        return f"{value * 1000:.1f} ms"
+    if unit == "s":
+        return f"{value:.2f} s"
+    return f"{value:.1f}"
+
+
+def render(report: dict[str, Any], console: Any) -> None:
+    """Print the rows, the quoted peers and where the JSON went."""
+    from rich.table import Table
+
+    m = report["machine"]
+    title = (
+        f"quadfield benchmarks — {SCENARIO}, {m['cpus_available']} CPU(s) {m['cpu_model']}, "
+        f"Python {m['python']}, numba {m['numba']}, numpy {m['numpy']}"
+    )
+    table = Table(title=title, show_header=True, header_style="bold", title_justify="left")
+    for col, justify in (
+        ("row", "left"),
+        ("median", "right"),
+        ("min", "right"),
+        ("max", "right"),
+        ("n", "right"),
+        ("target", "right"),
+        ("", "center"),
+        ("what", "left"),
+    ):
+        table.add_column(col, justify=justify)  # type: ignore[arg-type]
+    rows = report["rows"]
+    for name in ORDER + [k for k in rows if k not in ORDER]:
+        if name not in rows:
+            continue
+        r = rows[name]
+        unit = r["unit"]
+        target = "—" if r["target_max"] is None else "≤ " + fmt(r["target_max"], unit)
+        verdict = {True: "[green]pass[/]", False: "[red]fail[/]", None: ""}[r["pass"]]
+        median = fmt(r["median"], unit) + (" MiB" if unit == "MiB" and r["median"] else "")
+        table.add_row(
+            name,
+            median,
+            fmt(r["min"], unit),
+            fmt(r["max"], unit),
+            str(r["n"]),
+            target,
+            verdict,
+            r["note"],
+        )
+    console.print(table)
+
+    peers = Table(
+        title="For scale: figures the project quotes (not measured here)",
+        header_style="bold",
+        title_justify="left",
+    )
+    peers.add_column("simulator")
+    peers.add_column("60 s of flight", justify="right")
+    peers.add_column("note")
+    sim = rows.get("sim_report_sim1_60s_s", {})
+    if sim.get("median"):
+        peers.add_row("quadfield (this run, median)", fmt(sim["median"], "s"), "1 kHz RK4")
+    for p in PEERS:
+        peers.add_row(p["name"], fmt(p["seconds_for_60_s"], "s"), p["note"])
+    console.print(peers)
+    console.print(
+        "Medians over fresh samples; min/max show the spread. Targets never change the exit code.",
+        style="dim",
+    )
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    """Command-line options."""
+    p = argparse.ArgumentParser(description="quadfield benchmarks (see benchmarks/README.md)")
+    p.add_argument("--repeat", type=int, default=None, help="samples per warm row (default 7)")
+    p.add_argument(
+        "--quick", action="store_true", help="3 samples per warm row, skip the cold rows"
+    )
+    p.add_argument(
+        "--cold-repeat",
+        type=int,
+        default=None,
+        help="samples per cold-compile row (default 1, 0 with --quick)",
+    )
+    p.add_argument("--json", type=Path, default=RESULTS / "latest.json", help="JSON output path")
+    p.add_argument("--worker", choices=("first", "sim"), help=argparse.SUPPRESS)
+    args = p.parse_args(argv)
+    if args.repeat is None:
+        args.repeat = 3 if args.quick else 7
+    if args.cold_repeat is None:
+        args.cold_repeat = 0 if args.quick else 1
+    if args.repeat < 1 or args.cold_repeat < 0:
+        p.error("--repeat must be >= 1 and --cold-repeat >= 0")
+    return args
+
+
+def check_installed() -> str | None:
+    """None when quadfield, numba and rich import here; else what to do about it."""
+    missing = [
+        m for m in ("quadfield", "numba", "numpy", "rich") if not importlib.util.find_spec(m)
+    ]
+    if not missing:
+        return None
+    return (
+        f"error: {', '.join(missing)} not importable from {sys.executable}.\n"
+        "Install the project first (`make setup`, or `python -m pip install -e '.[dev]'` in a "
+        "virtual environment), then run `make bench` or `.venv/bin/python benchmarks/run.py`."
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmarks; always 0 once measuring started (targets are advisory)."""
+    args = parse_args(argv)
+    problem = check_installed()
+    if problem:
+        sys.stderr.write(problem + "\n")
+        return 2
+    if args.worker == "first":
+        _worker_first()
+        return 0
+    if args.worker == "sim":
+        _worker_sim(args.repeat)
+        return 0
+
+    from rich.console import Console
+
+    console = Console()
+    err = Console(stderr=True)
+    started = time.perf_counter()
+    report: dict[str, Any] = {
+        "schema": 1,
+        "created_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        "options": {"repeat": args.repeat, "cold_repeat": args.cold_repeat, "quick": args.quick},
+        "machine": machine_info(),
+        "git": git_revision(),
+    }
+    measured = measure(args, err)
+    report["rows"] = measured["rows"]
+    report["extra"] = measured["extra"]
+    report["targets_max"] = TARGETS
+    report["peers_quoted"] = PEERS
+    report["machine"]["load_average_end"] = (
+        list(os.getloadavg()) if hasattr(os, "getloadavg") else None
+    )
+    report["total_runtime_s"] = time.perf_counter() - started
+
+    render(report, console)
+    try:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report, indent=2) + "\n")
+        console.print(f"wrote {args.json} ({report['total_runtime_s']:.0f} s)", highlight=False)
+    except OSError as exc:
+        err.print(f"[red]could not write {args.json}: {exc}[/]")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
