@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import gc
+import hashlib
 import importlib.metadata
 import importlib.util
 import json
@@ -38,8 +39,13 @@ from typing import Any
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 RESULTS = HERE / "results"
-WARM_CACHE = RESULTS / "numba-cache"
-"""Persistent numba cache for the warm rows (git-ignored; numba refreshes stale entries)."""
+WARM_CACHE_PREFIX = "numba-cache-"
+"""Warm rows use ``results/numba-cache-<source digest>`` (git-ignored), kept between runs.
+
+numba checks only each function's own file, but the closed loop inlines kernels from many
+files; keying the folder by a digest of the whole package's source (as the package does for
+its default cache) makes any source change start from an empty folder.
+"""
 
 SCENARIO = "report-sim1"
 MARK = "QUADFIELD-BENCH "
@@ -151,6 +157,33 @@ def _worker_sim(repeat: int) -> None:
 
 class BenchError(RuntimeError):
     """A measurement that could not be taken (the child failed)."""
+
+
+def package_dir() -> Path | None:
+    """The installed quadfield package folder, found without importing it."""
+    spec = importlib.util.find_spec("quadfield")
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    return Path(next(iter(spec.submodule_search_locations)))
+
+
+def source_digest(folder: Path) -> str:
+    """SHA-1 (16 hex digits) of every ``.py`` file under ``folder``, in path order."""
+    digest = hashlib.sha1()
+    for path in sorted(folder.rglob("*.py")):
+        digest.update(str(path.relative_to(folder)).encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def warm_cache_dir(digest: str) -> Path:
+    """The warm cache folder for this source; folders of older sources are removed."""
+    folder = RESULTS / f"{WARM_CACHE_PREFIX}{digest}"
+    if RESULTS.is_dir():
+        for old in RESULTS.glob(f"{WARM_CACHE_PREFIX}*"):
+            if old != folder and old.is_dir():
+                shutil.rmtree(old, ignore_errors=True)
+    return folder
 
 
 def child_env(cache_dir: Path) -> dict[str, str]:
@@ -321,7 +354,16 @@ def measure(args: argparse.Namespace, console: Any) -> dict[str, Any]:
     """Take every measurement; return the rows (name -> summary) and extra facts."""
     cli = cli_command()
     rows: dict[str, dict] = {}
-    extra: dict[str, Any] = {"cli_command": cli, "scenario": SCENARIO}
+    folder = package_dir()
+    digest = source_digest(folder) if folder else "unknown"
+    warm_cache = warm_cache_dir(digest)
+    extra: dict[str, Any] = {
+        "cli_command": cli,
+        "scenario": SCENARIO,
+        "package_dir": str(folder),
+        "source_digest": digest,
+        "warm_cache_dir": str(warm_cache),
+    }
     repeat, cold = args.repeat, args.cold_repeat
     progress = Progress(console, total=7)
     RESULTS.mkdir(parents=True, exist_ok=True)
@@ -347,15 +389,13 @@ def measure(args: argparse.Namespace, console: Any) -> dict[str, Any]:
             info = run_worker("first", fresh)
             samples.append(info["first_call_s"])
             imports.append(info["import_s"])
-            shutil.rmtree(WARM_CACHE, ignore_errors=True)
-            shutil.move(str(fresh), WARM_CACHE)
-        rows["compile_s"] = summary(
-            samples, "s", note="first simulate() call, nothing cached (fresh process)"
-        )
+            shutil.rmtree(warm_cache, ignore_errors=True)
+            shutil.move(str(fresh), warm_cache)
+        rows["compile_s"] = summary(samples, "s", note="1st simulate(), empty cache")
         if not cold:
             rows["compile_s"] = skipped("s", "skipped (--quick / --cold-repeat 0)")
             t = time.perf_counter()
-            run_worker("first", WARM_CACHE)
+            run_worker("first", warm_cache)
             extra["warm_cache_priming_s"] = time.perf_counter() - t
         extra["import_s_cold"] = imports
 
@@ -367,13 +407,11 @@ def measure(args: argparse.Namespace, console: Any) -> dict[str, Any]:
     def do_cache_load() -> None:
         samples, imports = [], []
         for _ in range(repeat):
-            info = run_worker("first", WARM_CACHE)
+            info = run_worker("first", warm_cache)
             samples.append(info["first_call_s"])
             imports.append(info["import_s"])
-        rows["cache_load_s"] = summary(
-            samples, "s", note="first simulate() call, cache loaded (fresh process)"
-        )
-        rows["import_s"] = summary(imports, "s", note="`import quadfield` in a fresh process")
+        rows["cache_load_s"] = summary(samples, "s", note="1st simulate(), warm cache")
+        rows["import_s"] = summary(imports, "s", note="import quadfield")
 
     guarded("cache_load_s", "s", do_cache_load)
 
@@ -381,29 +419,28 @@ def measure(args: argparse.Namespace, console: Any) -> dict[str, Any]:
     progress.step(f"sim_*_60s_s: simulate() after warm-up, one CPU, x{repeat} per plant")
 
     def do_sim() -> None:
-        info = run_worker("sim", WARM_CACHE, "--repeat", str(repeat))
+        info = run_worker("sim", warm_cache, "--repeat", str(repeat))
         extra["sim"] = {k: v for k, v in info.items() if k != "samples"}
         duration, dt = info["duration_s"], info["dt_s"]
         n_steps = round(duration / dt)
         for plant, name in (("model", "sim_report_sim1_60s_s"), ("chain", "sim_chain_60s_s")):
             status = info["status"][plant]
-            note = f"plant={plant}, {n_steps} RK4 steps, status {status}"
+            note = f"{n_steps} steps, {status}"
             if status != "completed":
                 console.print(f"[yellow]  warning: {name} run ended as {status}[/]")
             rows[name] = summary(info["samples"][plant], "s", TARGETS[name], note)
         s = info["samples"]["model"]
         rows["realtime_factor"] = summary(
-            [duration / x for x in s], "x", note=f"{duration:g} s simulated / wall time (model)"
+            [duration / x for x in s], "x", note=f"{duration:g} s / median"
         )
         rows["steps_per_s"] = summary(
-            [n_steps / x for x in s], "1/s", note="RK4 steps per second, 4 controller calls each"
+            [n_steps / x for x in s], "1/s", note="RK4 steps (4 FL calls each)"
         )
         n, cols = info["rows_shape"]
         rows["stored_rows_bytes"] = summary(
             [float(info["rows_nbytes"])],
             "B",
-            note=f"result.rows = {n} x {cols} x {info['rows_itemsize']} B "
-            f"(output steps only; every step would be {n_steps + 1} rows)",
+            note=f"{n} x {cols} x {info['rows_itemsize']} B (output steps)",
         )
 
     guarded("sim_report_sim1_60s_s", "s", do_sim)
@@ -423,7 +460,7 @@ def measure(args: argparse.Namespace, console: Any) -> dict[str, Any]:
         for _ in range(cold):
             with tempfile.TemporaryDirectory(prefix="quadfield-bench-cold-") as fresh:
                 samples.append(time_cli(cli, Path(fresh)))
-        rows["cli_run_cold_s"] = summary(samples, "s", note="end to end, nothing cached")
+        rows["cli_run_cold_s"] = summary(samples, "s", note="empty cache")
 
     guarded("cli_run_cold_s", "s", do_cli_cold)
 
@@ -431,17 +468,13 @@ def measure(args: argparse.Namespace, console: Any) -> dict[str, Any]:
     progress.step(f"cli_run_warm_s: `quadfield run` with a warm cache, x{repeat} (+ --no-figures)")
 
     def do_cli_warm() -> None:
-        time_cli(cli, WARM_CACHE)  # untimed: file-system caches, matplotlib font cache
+        time_cli(cli, warm_cache)  # untimed: file-system caches, matplotlib font cache
         warm, bare = [], []
         for _ in range(repeat):
-            warm.append(time_cli(cli, WARM_CACHE))
-            bare.append(time_cli(cli, WARM_CACHE, "--no-figures"))
-        rows["cli_run_warm_s"] = summary(
-            warm, "s", TARGETS["cli_run_warm_s"], "end to end: metrics, CSV, 3 PNG figures"
-        )
-        rows["cli_run_warm_no_figures_s"] = summary(
-            bare, "s", note="end to end with --no-figures (no matplotlib)"
-        )
+            warm.append(time_cli(cli, warm_cache))
+            bare.append(time_cli(cli, warm_cache, "--no-figures"))
+        rows["cli_run_warm_s"] = summary(warm, "s", TARGETS["cli_run_warm_s"], "CSV, JSON, 3 PNGs")
+        rows["cli_run_warm_no_figures_s"] = summary(bare, "s", note="CSV, JSON")
 
     guarded("cli_run_warm_s", "s", do_cli_warm)
 
@@ -450,12 +483,12 @@ def measure(args: argparse.Namespace, console: Any) -> dict[str, Any]:
     progress.step(f"cli_run_peak_rss_mb: peak RSS of one warm `quadfield run`, x{n_rss}")
 
     def do_rss() -> None:
-        samples = [peak_rss_mb(cli, WARM_CACHE) for _ in range(n_rss)]
+        samples = [peak_rss_mb(cli, warm_cache) for _ in range(n_rss)]
         rows["cli_run_peak_rss_mb"] = summary(
             samples,
             "MiB",
             TARGETS["cli_run_peak_rss_mb"],
-            "getrusage(RUSAGE_CHILDREN) of one child",
+            "ru_maxrss, one child",
         )
 
     guarded("cli_run_peak_rss_mb", "MiB", do_rss)
@@ -532,7 +565,7 @@ def render(report: dict[str, Any], console: Any) -> None:
             str(r["n"]),
             target,
             verdict,
-            r["note"],
+            r["note"] if len(r["note"]) <= 60 else r["note"][:59] + "…",
         )
     console.print(table)
 
@@ -611,7 +644,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from rich.console import Console
 
-    console = Console()
+    console = Console(width=None if sys.stdout.isatty() else 120)
     err = Console(stderr=True)
     started = time.perf_counter()
     report: dict[str, Any] = {
@@ -630,6 +663,10 @@ def main(argv: list[str] | None = None) -> int:
         list(os.getloadavg()) if hasattr(os, "getloadavg") else None
     )
     report["total_runtime_s"] = time.perf_counter() - started
+    folder = package_dir()
+    if folder and source_digest(folder) != measured["extra"]["source_digest"]:
+        report["extra"]["source_changed_during_run"] = True
+        err.print("[yellow]warning: the package source changed while measuring[/]")
 
     render(report, console)
     try:
