@@ -88,7 +88,9 @@ def test_kernels_run_without_the_jit():
         "print(json.dumps(r.rows[-1].tolist()))"
     )
     env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    )
     plain = np.array(json.loads(out.stdout))
     compiled = run(["duration_s=0.2"]).rows[-1]
     np.testing.assert_allclose(plain, compiled, rtol=1e-12, atol=1e-12)
