@@ -513,18 +513,18 @@ ORDER = [
 
 
 def fmt(value: float | None, unit: str) -> str:
-    """A figure for the table."""
+    """A figure for the table, with its unit."""
     if value is None:
         return "—"
     if unit == "B":
-        return f"{value:,.0f}"
-    if unit in ("1/s", "x") and value >= 1000:
-        return f"{value:,.0f}"
-    if unit == "s" and value < 1:
-        return f"{value * 1000:.1f} ms"
+        return f"{value:,.0f} B"
+    if unit == "x":
+        return f"{value:,.0f}x" if value >= 100 else f"{value:.1f}x"
+    if unit == "1/s":
+        return f"{value:,.0f}/s"
     if unit == "s":
-        return f"{value:.2f} s"
-    return f"{value:.1f}"
+        return f"{value * 1000:.1f} ms" if value < 1 else f"{value:.2f} s"
+    return f"{value:.1f} {unit}"
 
 
 def render(report: dict[str, Any], console: Any) -> None:
@@ -556,7 +556,7 @@ def render(report: dict[str, Any], console: Any) -> None:
         unit = r["unit"]
         target = "—" if r["target_max"] is None else "≤ " + fmt(r["target_max"], unit)
         verdict = {True: "[green]pass[/]", False: "[red]fail[/]", None: ""}[r["pass"]]
-        median = fmt(r["median"], unit) + (" MiB" if unit == "MiB" and r["median"] else "")
+        median = fmt(r["median"], unit)
         table.add_row(
             name,
             median,
@@ -632,6 +632,13 @@ def main(argv: list[str] | None = None) -> int:
     """Run the benchmarks; always 0 once measuring started (targets are advisory)."""
     args = parse_args(argv)
     problem = check_installed()
+    venv_python = REPO / ".venv" / "bin" / "python"
+    # once, never back and forth: the repository's own environment may have it installed
+    if problem and venv_python.is_file() and not os.environ.get("QUADFIELD_BENCH_REEXEC"):
+        os.environ["QUADFIELD_BENCH_REEXEC"] = "1"
+        sys.stderr.write(f"quadfield is not installed here; running under {venv_python}\n")
+        script = str(Path(__file__).resolve())
+        os.execv(str(venv_python), [str(venv_python), script, *sys.argv[1:]])
     if problem:
         sys.stderr.write(problem + "\n")
         return 2
@@ -644,7 +651,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from rich.console import Console
 
-    console = Console(width=None if sys.stdout.isatty() else 120)
+    console = Console(width=None if sys.stdout.isatty() else 132)
     err = Console(stderr=True)
     started = time.perf_counter()
     report: dict[str, Any] = {

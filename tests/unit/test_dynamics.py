@@ -274,13 +274,6 @@ def test_wrap_angle_values(a, expected):
     assert -math.pi < wrap_angle(a) <= math.pi
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="wrap_angle(a) = a - 2 pi ceil((a - pi)/(2 pi)): when (a - pi)/(2 pi) rounds onto "
-    "an integer the result lands a few ulps above pi, outside (-pi, pi]; e.g. the in-range "
-    "angle nextafter(-pi, 0) maps to pi + 4.4e-16 instead of itself, -11 pi and 13 pi to "
-    "pi + 3.6e-15",
-)
 @pytest.mark.parametrize("a", [math.nextafter(-math.pi, 0.0), -11 * math.pi, 13 * math.pi])
 def test_wrap_angle_stays_in_range_where_the_quotient_rounds(a):
     w = wrap_angle(a)

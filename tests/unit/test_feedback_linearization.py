@@ -199,6 +199,8 @@ def test_symbolic_determinant_simplifies_to_the_closed_form(sym):
     expected = sym.U1**2 * d * l**2 * sp.cos(sym.phi) / (Ix * Iy * Iz * m**3 * sp.cos(sym.theta))
     reduced = sp.trigsimp(sp.factor(sp.expand(sym.det)))
     assert sp.simplify(reduced - expected) == 0
+    # neither gravity nor the gyroscopic terms enter the determinant
+    assert not reduced.has(g, Ir, Om)
 
 
 @pytest.mark.parametrize(("xs", "vp"), CASES)
@@ -215,10 +217,7 @@ def test_output_derivatives_match_lie_derivatives(sym, xs, vp):
 def test_decoupling_matrix_and_drift_match_symbolic(sym, xs, vp):
     J, drift = decoupling_matrix(xs, vp)
     drift_sym, J_sym = sym.drift_and_matrix(xs, vp)
-    _assert_columns_close(J[:, :3], J_sym[:, :3], rtol=1e-12)
-    # The U4 column is the difference of two forward evaluations whose yaw rows differ by
-    # d/Iz ~ 1e-6 (report preset) against a drift of order 1: about 6 digits cancel.
-    _assert_columns_close(J[:, 3:], J_sym[:, 3:], rtol=1e-9)
+    _assert_columns_close(J, J_sym, rtol=1e-12)
     np.testing.assert_allclose(drift, drift_sym, rtol=1e-10, atol=1e-10 * np.abs(drift_sym).max())
 
 

@@ -85,7 +85,12 @@ def test_round_trip_through_output_derivatives(seed):
     derivs = np.empty((4, 4))
     output_derivatives(xs, vp, derivs)
     out = _reconstruct(
-        derivs[:3, 1].copy(), derivs[:3, 2].copy(), derivs[:3, 3].copy(), derivs[3, 0], derivs[3, 1], vp
+        derivs[:3, 1].copy(),
+        derivs[:3, 2].copy(),
+        derivs[:3, 3].copy(),
+        derivs[3, 0],
+        derivs[3, 1],
+        vp,
     )
     np.testing.assert_allclose(out[RECOVERED], xs[RECOVERED], rtol=1e-11, atol=1e-11)
     # and the reconstructed state has the same outputs

@@ -24,7 +24,6 @@ FL_SINGULAR_ROLL = 2
 FL_SINGULAR_PITCH = 3
 
 
-
 @njit(cache=True, error_model="numpy", inline="always")
 def model_terms(x: np.ndarray, vp) -> tuple:
     """Drift of the body rates without drag or inputs: (a_p, a_q, a_r) in rad/s^2."""
@@ -170,15 +169,24 @@ def highest_output_derivatives(
 def decoupling_matrix(x: np.ndarray, vp) -> tuple[np.ndarray, np.ndarray]:
     """``(J~ (4x4), l (4,))`` of eq. (9) for the extended system at state ``x``.
 
-    Rows: x^(4), y^(4), z^(4) (m/s^4), psi'' (rad/s^2); columns: U1~, U2, U3, U4. Exact, from
-    the affine forward map (no differencing).
+    Rows: x^(4), y^(4), z^(4) (m/s^4), psi'' (rad/s^2); columns: U1~, U2, U3, U4. From the
+    affine forward map (no differencing): each column is the response to one input, scaled so
+    that its effect is of order one (the yaw input acts through d/Iz ~ 1e-6).
     """
     drift = np.array(highest_output_derivatives(x, 0.0, 0.0, 0.0, 0.0, vp))
+    scale = (
+        vp.mass_kg,
+        vp.inertia_x_kg_m2 / vp.arm_length_m,
+        vp.inertia_y_kg_m2 / vp.arm_length_m,
+        vp.inertia_z_kg_m2 / vp.yaw_moment_coeff_m,
+    )
     J = np.empty((4, 4))
     for k in range(4):
         u = [0.0, 0.0, 0.0, 0.0]
-        u[k] = 1.0
-        J[:, k] = np.array(highest_output_derivatives(x, u[0], u[1], u[2], u[3], vp)) - drift
+        u[k] = scale[k]
+        J[:, k] = (
+            np.array(highest_output_derivatives(x, u[0], u[1], u[2], u[3], vp)) - drift
+        ) / scale[k]
     return J, drift
 
 

@@ -71,4 +71,12 @@ def euler_rates(phi: float, theta: float, p: float, q: float, r: float) -> tuple
 @njit(cache=True, error_model="numpy", inline="always")
 def wrap_angle(angle_rad: float) -> float:
     """Wrap an angle to (-pi, pi] (rad)."""
-    return angle_rad - 2.0 * math.pi * math.ceil((angle_rad - math.pi) / (2.0 * math.pi))
+    if -math.pi < angle_rad <= math.pi:
+        return angle_rad
+    wrapped = angle_rad - 2.0 * math.pi * math.ceil((angle_rad - math.pi) / (2.0 * math.pi))
+    # the quotient can round onto a whole number and leave the result a few ulps outside
+    if wrapped > math.pi:
+        wrapped -= 2.0 * math.pi
+    elif wrapped <= -math.pi:
+        wrapped += 2.0 * math.pi
+    return wrapped

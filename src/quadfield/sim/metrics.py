@@ -20,19 +20,27 @@ def _nan_to_none(value: float) -> float | None:
 
 
 def compute_metrics(
-    acc: np.ndarray, rows: np.ndarray, status: int, t_end: float, goal: np.ndarray, tol_m: float
+    acc: np.ndarray,
+    rows: np.ndarray,
+    status: int,
+    t_end: float,
+    goal: np.ndarray,
+    tol_m: float,
+    field: bool = True,
 ) -> dict[str, Any]:
     """The metrics dict: SPEC §8 names, then extras (``end_time_s``, ``collision_time_s``,
     ``jerk_rms_mps3``, ``max_abs_yaw_rate_radps``).
 
     ``acc`` the loop accumulators (``signals.M_*``), ``rows`` the stored rows, ``status`` the
-    loop's code, ``t_end`` (s), ``goal`` (4,) [x, y, z (m), psi (rad)], ``tol_m`` goal tolerance.
+    loop's code, ``t_end`` (s), ``goal`` (4,) [x, y, z (m), psi (rad)], ``tol_m`` goal tolerance
+    (m). ``field``: potential-field guidance; only there can a run end ``trapped`` (stopped in
+    a local minimum away from the goal). Final errors are always measured against ``goal``.
     """
     last = rows[-1]
     pos_err = float(np.linalg.norm(last[1:4] - goal[:3]))
     yaw_err = abs(wrap_angle(last[1 + 5] - goal[3]))
     speed_end = float(np.linalg.norm(last[1 + 6 : 1 + 9]))
-    if status == STATUS_COMPLETED and pos_err > tol_m and speed_end < TRAPPED_SPEED_MPS:
+    if field and status == STATUS_COMPLETED and pos_err > tol_m and speed_end < TRAPPED_SPEED_MPS:
         status = STATUS_TRAPPED
     steps = max(acc[G.M_STEPS], 1.0)
     duration = max(t_end, 1e-12)

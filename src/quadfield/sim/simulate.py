@@ -38,5 +38,13 @@ def simulate(scenario: Scenario, plant: str = "model") -> Result:
         x0, cfg, vp, field_gains(scenario), goal, kinds, data, ref, gains_c, rows, acc
     )
     rows = rows[:n_rows]
-    metrics = compute_metrics(acc, rows, status, t_end, goal, scenario.tolerances.goal_m)
+    metrics = compute_metrics(
+        acc,
+        rows,
+        status,
+        t_end,
+        goal,
+        scenario.tolerances.goal_m,
+        field=scenario.guidance == "field",
+    )
     return Result(scenario=scenario, plant=plant, rows=rows, metrics=metrics)
