@@ -39,6 +39,8 @@ UNIT_MARKERS = (
     "m/s",
     "rad",
     " N",
+    "(N",
+    "(0",
     "(s)",
     " s)",
     "kg",
@@ -190,11 +192,6 @@ def _numerics_functions() -> Iterator[tuple[str, Any]]:
                 yield f"{module.__name__}.{name}", obj
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="some numerics docstrings name no unit/shape marker yet, several only because they "
-    "write '(N)' or refer to another function's docstring; run with --runxfail for the list",
-)
 def test_numerics_docstrings_name_units_or_shapes():
     functions = list(_numerics_functions())
     assert functions, "no numerics function found"

@@ -38,7 +38,8 @@ def model_terms(x: np.ndarray, vp) -> tuple:
 
 @njit(cache=True, error_model="numpy", inline="always")
 def output_derivatives_trig(x: np.ndarray, tr: Trig, vp, out: np.ndarray) -> None:
-    """``output_derivatives`` with the attitude's trigonometry ``tr`` already computed."""
+    """``output_derivatives`` (out (4, 4): m, m/s, m/s^2, m/s^3; rad, rad/s) with the attitude's
+    trigonometry ``tr`` already computed."""
     m, g = vp.mass_kg, vp.gravity_m_per_s2
     U1, eta = x[S.U1], x[S.ETA]
     p, q = x[S.P], x[S.Q]
@@ -69,7 +70,8 @@ def output_derivatives(x: np.ndarray, vp, out: np.ndarray) -> None:
 
 @njit(cache=True, error_model="numpy", inline="always")
 def singularity_trig(x: np.ndarray, tr: Trig, min_thrust_N: float, min_cos: float) -> int:
-    """``singularity`` with the attitude's trigonometry ``tr`` already computed."""
+    """``singularity`` (guards: U1 in N, |cos|) with the attitude's trigonometry ``tr`` already
+    computed."""
     if not x[S.U1] > min_thrust_N:
         return FL_SINGULAR_THRUST
     if not abs(tr.cf) > min_cos:
@@ -94,7 +96,9 @@ def singularity(x: np.ndarray, min_thrust_N: float, min_cos: float) -> int:
 def linearizing_inputs_trig(
     x: np.ndarray, tr: Trig, v1: float, v2: float, v3: float, v4: float, vp
 ) -> tuple:
-    """``linearizing_inputs`` with the attitude's trigonometry ``tr`` already computed."""
+    """``linearizing_inputs``: (U1~ (N/s^2), U2, U3, U4 (N)) for the desired snap v1..v3
+    (m/s^4) and yaw acceleration v4 (rad/s^2), with the attitude's trigonometry ``tr`` already
+    computed."""
     m, l = vp.mass_kg, vp.arm_length_m
     Ix, Iy, Iz = vp.inertia_x_kg_m2, vp.inertia_y_kg_m2, vp.inertia_z_kg_m2
     p, q, r = x[S.P], x[S.Q], x[S.R]
@@ -191,7 +195,8 @@ def decoupling_matrix(x: np.ndarray, vp) -> tuple[np.ndarray, np.ndarray]:
 
 
 def determinant_formula(x: np.ndarray, vp) -> float:
-    """E4: ``det J~ = U1^2 d l^2 cos(phi) / (Ix Iy Iz m^3 cos(theta))`` (d = yaw_moment_coeff_m)."""
+    """E4: ``det J~ = U1^2 d l^2 cos(phi) / (Ix Iy Iz m^3 cos(theta))`` (d = yaw_moment_coeff_m)
+    for the extended state ``x`` (14,)."""
     inertia = vp.inertia_x_kg_m2 * vp.inertia_y_kg_m2 * vp.inertia_z_kg_m2
     return (
         x[S.U1] ** 2

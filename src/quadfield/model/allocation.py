@@ -8,7 +8,7 @@ from numba import njit
 
 @njit(cache=True, error_model="numpy")
 def inputs_from_forces(F1: float, F2: float, F3: float, F4: float) -> tuple:
-    """Eq. (2): rotor forces (N) to (U1, U2, U3, U4) (N)."""
+    """Eq. (2): rotor forces F1..F4 (N) to the inputs (U1, U2, U3, U4) (N)."""
     return F1 + F2 + F3 + F4, F3 - F1, F4 - F2, F4 + F2 - F3 - F1
 
 

@@ -13,7 +13,8 @@ from quadfield.model.frames import Trig, attitude_trig, euler_rates_from_trig, r
 def plant_derivative_trig(
     x: np.ndarray, tr: Trig, U1: float, U2: float, U3: float, U4: float, vp, out: np.ndarray
 ) -> None:
-    """``plant_derivative`` with the attitude's trigonometry ``tr`` already computed."""
+    """``plant_derivative`` (state (14,), inputs in N) with the attitude's trigonometry ``tr``
+    already computed."""
     m = vp.mass_kg
     vx, vy, vz = x[S.VX], x[S.VY], x[S.VZ]
     p, q, r = x[S.P], x[S.Q], x[S.R]
@@ -61,7 +62,7 @@ def plant_derivative(
 ) -> None:
     """Write d/dt of the 12 plant states (eq. 4) into ``out[:12]``.
 
-    ``x``: state (at least 12 entries, layout in ``model.state``); ``U1`` thrust (N);
+    ``x``: state, shape (12,) or (14,) (layout in ``model.state``); ``U1`` thrust (N);
     ``U2``, ``U3``, ``U4`` the input combinations of eq. (2) (N); ``vp``: VehicleParams.
     Torques are ``l U2``, ``l U3`` and ``yaw_moment_coeff_m * U4`` (N m), as printed.
     """

@@ -33,7 +33,8 @@ def attitude_trig(phi: float, theta: float, psi: float) -> Trig:
 
 @njit(cache=True, error_model="numpy", inline="always")
 def rotation_from_trig(tr: Trig) -> tuple:
-    """Entries of R_WB, row-major 9-tuple (a tuple, so the loop allocates nothing)."""
+    """Entries of R_WB (dimensionless), row-major 9-tuple, shape (9,) as a tuple so the loop
+    allocates nothing."""
     return (
         tr.cp * tr.ct,
         tr.cp * tr.st * tr.sf - tr.sp * tr.cf,

@@ -106,7 +106,8 @@ def field_command(
 
 
 def closed_loop_polynomials(gains: FieldGains) -> tuple[np.ndarray, np.ndarray]:
-    """Characteristic polynomials (descending coefficients) of the obstacle-free field law:
+    """Characteristic polynomials, shapes (5,) and (3,) (descending coefficients), of the
+    obstacle-free field law:
     ``s^4 + k_jerk s^3 + k_acc s^2 + k_vel s + k_a`` and ``s^2 + k_psi s + k_y``."""
     pos = np.array([1.0, gains.k_jerk, gains.k_acc, gains.k_vel, gains.k_a])
     yaw = np.array([1.0, gains.k_psi, gains.k_y])

@@ -36,6 +36,7 @@ class Pose(Strict):
 
 VehicleOverrides = create_model(
     "VehicleOverrides",
+    __doc__="Optional per-parameter overrides of a vehicle preset (SI units, VehicleParams).",
     __base__=Strict,
     **{name: (Num | None, None) for name in VEHICLE_FIELDS},  # type: ignore[call-overload]
 )

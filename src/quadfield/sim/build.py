@@ -23,7 +23,8 @@ PLANTS = {"model": PLANT_MODEL, "chain": PLANT_CHAIN}
 
 
 def build_reference(spec: Any) -> refs.Reference:
-    """A ``control.references.Reference`` from a scenario's ``[tracking.reference]`` table."""
+    """A ``control.references.Reference`` (positions in m, yaw in rad, times in s) from a
+    scenario's ``[tracking.reference]`` table."""
     if spec.type == "hold":
         return refs.hold(np.array(spec.position_m), spec.yaw_rad)
     if spec.type == "line":
@@ -67,7 +68,7 @@ def tracking_arrays(scenario: Scenario) -> tuple[refs.Reference, np.ndarray]:
 
 
 def loop_config(scenario: Scenario, plant: str) -> LoopConfig:
-    """The loop's settings for ``plant`` ("model" or "chain")."""
+    """The loop's settings for ``plant`` ("model" or "chain"): steps (s), guards (N, m)."""
     n_steps = steps_ratio(scenario.duration_s, scenario.dt_s)
     every = steps_ratio(scenario.output_dt_s, scenario.dt_s)
     assert n_steps is not None and every is not None, "checked by load_scenario"

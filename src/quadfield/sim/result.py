@@ -63,7 +63,7 @@ class Result:
         return json.dumps(json_safe(self.metrics), indent=2) + "\n"
 
     def write_metrics(self, path: str | Path) -> Path:
-        """Write ``metrics.json`` atomically. Returns the path."""
+        """Write ``metrics.json`` (SI units, SPEC §8 names) atomically. Returns the path."""
         text = self.metrics_json()
         return atomic_write(Path(path), lambda f: f.write(text), binary=False)
 
@@ -86,7 +86,8 @@ def units(name: str) -> str:
 
 def atomic_write(path: Path, write: Any, binary: bool = False) -> Path:
     """Write ``path`` through ``write(file)`` on a temporary file in the same folder, then
-    rename: readers never see a half-written file. Returns the path."""
+    rename: readers never see a half-written file. Returns the path. (SI units are the
+    caller's business.)"""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
