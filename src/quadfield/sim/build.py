@@ -11,15 +11,16 @@ from quadfield.control.linear import coefficients_from_poles
 from quadfield.model import state as S
 from quadfield.scenario.schema import Scenario, steps_ratio
 from quadfield.sim.loop import (
-    GUIDANCE_FIELD,
-    GUIDANCE_TRACKING,
-    PLANT_CHAIN,
-    PLANT_MODEL,
+    ChainPlant,
+    FieldGuidance,
     LoopConfig,
+    ModelPlant,
+    TrackingGuidance,
 )
 from quadfield.vehicles.params import VehicleParams
 
-PLANTS = {"model": PLANT_MODEL, "chain": PLANT_CHAIN}
+PLANTS: dict[str, ModelPlant | ChainPlant] = {"model": ModelPlant(), "chain": ChainPlant()}
+"""The plant stage of the loop by name."""
 
 
 def build_reference(spec: Any) -> refs.Reference:
@@ -67,14 +68,21 @@ def tracking_arrays(scenario: Scenario) -> tuple[refs.Reference, np.ndarray]:
     return build_reference(tr.reference), gains_c
 
 
-def loop_config(scenario: Scenario, plant: str) -> LoopConfig:
-    """The loop's settings for ``plant`` ("model" or "chain"): steps (s), guards (N, m)."""
+def stages(
+    scenario: Scenario, plant: str
+) -> tuple[ModelPlant | ChainPlant, FieldGuidance | TrackingGuidance]:
+    """The plant and guidance stages the loop is assembled from (it compiles once per pair);
+    their states are 14 entries, shape (14,), in SI units."""
+    guidance = TrackingGuidance() if scenario.guidance == "tracking" else FieldGuidance()
+    return PLANTS[plant], guidance
+
+
+def loop_config(scenario: Scenario) -> LoopConfig:
+    """The loop's settings: steps (s), guards (N, m)."""
     n_steps = steps_ratio(scenario.duration_s, scenario.dt_s)
     every = steps_ratio(scenario.output_dt_s, scenario.dt_s)
     assert n_steps is not None and every is not None, "checked by load_scenario"
     return LoopConfig(
-        plant=PLANTS[plant],
-        guidance=GUIDANCE_TRACKING if scenario.guidance == "tracking" else GUIDANCE_FIELD,
         dt_s=scenario.dt_s,
         n_steps=n_steps,
         output_every=every,

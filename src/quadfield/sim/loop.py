@@ -1,17 +1,21 @@
 """The compiled closed loop: guidance -> feedback linearization -> plant, integrated by RK4.
 
 The controller is evaluated at every RK4 stage, like the report's continuous Simulink model.
-The plant and guidance are chosen by integer codes (see ``PLANT_*``, ``GUIDANCE_*``); the
-branch is taken once per stage and costs nothing next to the arithmetic. Only output steps are
-stored; metrics that need every step (clearance, rotor feasibility, goal time) are accumulated
-in the loop.
+The right-hand side is assembled once from a plant stage and a guidance stage
+(``assemble_rhs``): the loop takes them as marker records (``ModelPlant`` / ``ChainPlant``,
+``FieldGuidance`` / ``TrackingGuidance``) whose types pick the stages at compile time, so the
+compiled loop holds no run-time branch on options and each pair compiles once. Only output
+steps are stored; metrics that need every step (clearance, rotor feasibility, goal time) are
+accumulated in the loop.
 """
 
 import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.core import errors
+from numba.extending import overload
 
 from quadfield.control.feedback_linearization import (
     FL_OK,
@@ -46,10 +50,6 @@ STATUS_NAMES = ("completed", "collided", "singular", "diverged", "trapped")
 class LoopConfig(NamedTuple):
     """Settings of one closed-loop run (all SI)."""
 
-    plant: int
-    """PLANT_MODEL (eq. 4 + FL) or PLANT_CHAIN (ideal integrator chains)."""
-    guidance: int
-    """GUIDANCE_FIELD (potential field, eqs. 32–33) or GUIDANCE_TRACKING (eqs. 18–21)."""
     dt_s: float
     """Integration step (s)."""
     n_steps: int
@@ -94,45 +94,131 @@ def _tracking_command(t, outs, ref, gains_c, refbuf) -> tuple:
     return v[0], v[1], v[2], v[3]
 
 
+class ModelPlant(NamedTuple):
+    """Marker: the model plant (eq. 4 under feedback linearization)."""
+
+    code: int = PLANT_MODEL
+
+
+class ChainPlant(NamedTuple):
+    """Marker: the chain plant (ideal integrators x^(4) = v, psi'' = v4)."""
+
+    code: int = PLANT_CHAIN
+
+
+class FieldGuidance(NamedTuple):
+    """Marker: potential-field guidance (eqs. 32–33)."""
+
+    code: int = GUIDANCE_FIELD
+
+
+class TrackingGuidance(NamedTuple):
+    """Marker: tracking guidance (eq. 21)."""
+
+    code: int = GUIDANCE_TRACKING
+
+
 @njit(cache=True, error_model="numpy", inline="always")
-def closed_loop_rhs(
-    t, xs, cfg, vp, gains, goal, kinds, data, ref, gains_c, outs, refbuf, xm, out, want_inputs
-):
-    """d/dt of the 14 closed-loop states into ``out``.
+def field_guidance(t, outs, goal, kinds, data, gains, ref, gains_c, refbuf) -> tuple:
+    """Potential-field guidance, eqs. (32)–(33): (v1, v2, v3 (m/s^4), v4 (rad/s^2), rho (m))."""
+    return field_command(outs, goal, kinds, data, gains)
 
-    Returns (fl_status, rho (m), U1~ (N/s^2), U2, U3, U4 (N)). Scratch arrays: ``outs``
-    (4, 4), ``refbuf`` (4, 5), ``xm`` (14,); after the call ``outs`` holds the outputs and,
-    when ``want_inputs``, ``xm`` the model view of the state (for the chain plant
-    reconstructed by flatness) and the inputs are returned. The model plant always computes
-    them; the chain plant needs them only to show them.
+
+@njit(cache=True, error_model="numpy", inline="always")
+def tracking_guidance(t, outs, goal, kinds, data, gains, ref, gains_c, refbuf) -> tuple:
+    """Tracking guidance, eq. (21), and the clearance: (v1, v2, v3, v4, rho (m))."""
+    v1, v2, v3, v4 = _tracking_command(t, outs, ref, gains_c, refbuf)
+    _, d, _, _, _ = nearest_obstacle(kinds, data, outs[0, 0], outs[1, 0], outs[2, 0])
+    return v1, v2, v3, v4, d - gains.radius_m
+
+
+@njit(cache=True, error_model="numpy")
+def _model_view_of_chain(xs, vp, xm) -> None:
+    for i in range(3):
+        xm[i] = xs[i]
+    extended_state_from_flat(
+        xs[S.C_VEL : S.C_VEL + 3],
+        xs[S.C_ACC : S.C_ACC + 3],
+        xs[S.C_JERK : S.C_JERK + 3],
+        xs[S.C_PSI],
+        xs[S.C_PSI_DOT],
+        vp,
+        xm,
+    )
+
+
+def assemble_rhs(plant_code: int, guidance_code: int):
+    """The closed-loop right-hand side for one plant and one guidance, assembled once.
+
+    Returns ``rhs(plant, guidance, t, xs, cfg, vp, gains, goal, kinds, data, ref, gains_c,
+    outs, refbuf, xm, out, want_inputs) -> (fl_status, rho (m), U1~ (N/s^2), U2, U3, U4 (N))``
+    writing d/dt of the 14 states into ``out``. Scratch arrays: ``outs`` (4, 4) receives the
+    outputs and their derivatives, ``refbuf`` (4, 5) the reference; with ``want_inputs``,
+    ``xm`` (14,) receives the model view of the state (for the chain plant reconstructed by
+    flatness) and the inputs are computed (the chain needs them only to show them).
     """
-    if cfg.plant == PLANT_MODEL:
-        tr = attitude_trig(xs[S.PHI], xs[S.THETA], xs[S.PSI])
-        output_derivatives_trig(xs, tr, vp, outs)
-    else:
+    guide = field_guidance if guidance_code == GUIDANCE_FIELD else tracking_guidance
+    if plant_code == PLANT_MODEL:
+
+        def model_rhs(
+            plant,
+            guidance,
+            t,
+            xs,
+            cfg,
+            vp,
+            gains,
+            goal,
+            kinds,
+            data,
+            ref,
+            gains_c,
+            outs,
+            refbuf,
+            xm,
+            out,
+            want_inputs,
+        ):
+            tr = attitude_trig(xs[S.PHI], xs[S.THETA], xs[S.PSI])
+            output_derivatives_trig(xs, tr, vp, outs)
+            v1, v2, v3, v4, rho = guide(t, outs, goal, kinds, data, gains, ref, gains_c, refbuf)
+            status = singularity_trig(xs, tr, cfg.min_thrust_N, cfg.min_cos)
+            if status != FL_OK:
+                for i in range(S.N_EXTENDED):
+                    out[i] = 0.0
+                return status, rho, 0.0, 0.0, 0.0, 0.0
+            Ut1, U2, U3, U4 = linearizing_inputs_trig(xs, tr, v1, v2, v3, v4, vp)
+            plant_derivative_trig(xs, tr, xs[S.U1], U2, U3, U4, vp, out)
+            out[S.U1] = xs[S.ETA]
+            out[S.ETA] = Ut1
+            if want_inputs:
+                for i in range(S.N_EXTENDED):
+                    xm[i] = xs[i]
+            return status, rho, Ut1, U2, U3, U4
+
+        return model_rhs
+
+    def chain_rhs(
+        plant,
+        guidance,
+        t,
+        xs,
+        cfg,
+        vp,
+        gains,
+        goal,
+        kinds,
+        data,
+        ref,
+        gains_c,
+        outs,
+        refbuf,
+        xm,
+        out,
+        want_inputs,
+    ):
         _outputs_from_chain(xs, outs)
-
-    if cfg.guidance == GUIDANCE_FIELD:
-        v1, v2, v3, v4, rho = field_command(outs, goal, kinds, data, gains)
-    else:
-        v1, v2, v3, v4 = _tracking_command(t, outs, ref, gains_c, refbuf)
-        _, d, _, _, _ = nearest_obstacle(kinds, data, outs[0, 0], outs[1, 0], outs[2, 0])
-        rho = d - gains.radius_m
-
-    status, Ut1, U2, U3, U4 = FL_OK, 0.0, 0.0, 0.0, 0.0
-    if cfg.plant == PLANT_MODEL:
-        status = singularity_trig(xs, tr, cfg.min_thrust_N, cfg.min_cos)
-        if status != FL_OK:
-            out[:] = 0.0
-            return status, rho, 0.0, 0.0, 0.0, 0.0
-        Ut1, U2, U3, U4 = linearizing_inputs_trig(xs, tr, v1, v2, v3, v4, vp)
-        plant_derivative_trig(xs, tr, xs[S.U1], U2, U3, U4, vp, out)
-        out[S.U1] = xs[S.ETA]
-        out[S.ETA] = Ut1
-        if want_inputs:
-            for i in range(S.N_EXTENDED):
-                xm[i] = xs[i]
-    else:
+        v1, v2, v3, v4, rho = guide(t, outs, goal, kinds, data, gains, ref, gains_c, refbuf)
         for i in range(9):
             out[S.C_POS + i] = xs[S.C_VEL + i]
         out[S.C_JERK + 0] = v1
@@ -140,21 +226,92 @@ def closed_loop_rhs(
         out[S.C_JERK + 2] = v3
         out[S.C_PSI] = xs[S.C_PSI_DOT]
         out[S.C_PSI_DOT] = v4
+        Ut1, U2, U3, U4 = 0.0, 0.0, 0.0, 0.0
         if want_inputs:
-            for i in range(3):
-                xm[i] = xs[i]
-            extended_state_from_flat(
-                xs[S.C_VEL : S.C_VEL + 3],
-                xs[S.C_ACC : S.C_ACC + 3],
-                xs[S.C_JERK : S.C_JERK + 3],
-                xs[S.C_PSI],
-                xs[S.C_PSI_DOT],
-                vp,
-                xm,
-            )
+            _model_view_of_chain(xs, vp, xm)
             trm = attitude_trig(xm[S.PHI], xm[S.THETA], xm[S.PSI])
             Ut1, U2, U3, U4 = linearizing_inputs_trig(xm, trm, v1, v2, v3, v4, vp)
-    return status, rho, Ut1, U2, U3, U4
+        return FL_OK, rho, Ut1, U2, U3, U4
+
+    return chain_rhs
+
+
+def closed_loop_rhs(
+    plant,
+    guidance,
+    t,
+    xs,
+    cfg,
+    vp,
+    gains,
+    goal,
+    kinds,
+    data,
+    ref,
+    gains_c,
+    outs,
+    refbuf,
+    xm,
+    out,
+    want_inputs,
+):
+    """d/dt of the 14 closed-loop states, shape (14,), for the ``plant`` and ``guidance`` markers (see
+    ``assemble_rhs``); compiled code resolves the pair at compile time."""
+    rhs = assemble_rhs(plant.code, guidance.code)
+    return rhs(
+        plant,
+        guidance,
+        t,
+        xs,
+        cfg,
+        vp,
+        gains,
+        goal,
+        kinds,
+        data,
+        ref,
+        gains_c,
+        outs,
+        refbuf,
+        xm,
+        out,
+        want_inputs,
+    )
+
+
+def _marker_code(typ, classes):
+    for cls in classes:
+        if isinstance(typ, types.BaseNamedTuple) and typ.instance_class is cls:
+            return cls._field_defaults["code"]
+    raise errors.TypingError(
+        f"closed_loop_rhs: {typ} is not one of {[c.__name__ for c in classes]}"
+    )
+
+
+@overload(closed_loop_rhs, inline="always")
+def _closed_loop_rhs_compiled(
+    plant,
+    guidance,
+    t,
+    xs,
+    cfg,
+    vp,
+    gains,
+    goal,
+    kinds,
+    data,
+    ref,
+    gains_c,
+    outs,
+    refbuf,
+    xm,
+    out,
+    want_inputs,
+):
+    return assemble_rhs(
+        _marker_code(plant, (ModelPlant, ChainPlant)),
+        _marker_code(guidance, (FieldGuidance, TrackingGuidance)),
+    )
 
 
 @njit(cache=True, error_model="numpy")
@@ -213,8 +370,11 @@ def _accumulate(metrics, t, dt, x, xm, outs, rho, U2, U3, U4, goal, cfg, last) -
 
 
 @njit(cache=True, error_model="numpy")
-def run_loop(x0, cfg, vp, gains, goal, kinds, data, ref, gains_c, rows, metrics) -> tuple:
-    """Integrate the closed loop from ``x0`` (14,) for ``cfg.n_steps`` RK4 steps.
+def run_loop(
+    plant, guidance, x0, cfg, vp, gains, goal, kinds, data, ref, gains_c, rows, metrics
+) -> tuple:
+    """Integrate the closed loop of the ``plant`` and ``guidance`` stages (marker records) from
+    ``x0`` (14,) for ``cfg.n_steps`` RK4 steps.
 
     Fills ``rows`` (n_out, N_COLUMNS) with one row per output step and ``metrics``
     (N_METRICS,) with the in-loop accumulators. Returns (rows written, status code, end time s).
@@ -260,6 +420,8 @@ def run_loop(x0, cfg, vp, gains, goal, kinds, data, ref, gains_c, rows, metrics)
             ts, kout = t + dt, k4
             axpy(x, dt, k3, stage_x)
         st, rho, Ut1, U2, U3, U4 = closed_loop_rhs(
+            plant,
+            guidance,
             ts,
             stage_x,
             cfg,

@@ -8,7 +8,7 @@ from quadfield.errors import InputError
 from quadfield.scenario.loader import field_gains, obstacle_arrays, vehicle_params
 from quadfield.scenario.schema import Scenario
 from quadfield.sim import signals as G
-from quadfield.sim.build import PLANTS, initial_state, loop_config, tracking_arrays
+from quadfield.sim.build import PLANTS, initial_state, loop_config, stages, tracking_arrays
 from quadfield.sim.loop import run_loop
 from quadfield.sim.metrics import compute_metrics
 from quadfield.sim.result import Result
@@ -26,7 +26,7 @@ def simulate(scenario: Scenario, plant: str = "model") -> Result:
             "simulate", "plant", f"unknown plant {plant!r}; use one of {sorted(PLANTS)}"
         )
     vp = vehicle_params(scenario, f"scenario '{scenario.name}'")
-    cfg = loop_config(scenario, plant)
+    cfg = loop_config(scenario)
     kinds, data = obstacle_arrays(scenario.obstacles)
     ref, gains_c = tracking_arrays(scenario)
     goal = np.array([*scenario.goal.position_m, scenario.goal.yaw_rad])
@@ -34,8 +34,21 @@ def simulate(scenario: Scenario, plant: str = "model") -> Result:
     rows = np.zeros((n_out, G.N_COLUMNS))
     acc = np.zeros(G.N_METRICS)
     x0 = initial_state(scenario, plant, vp)
+    plant_stage, guidance_stage = stages(scenario, plant)
     n_rows, status, t_end = run_loop(
-        x0, cfg, vp, field_gains(scenario), goal, kinds, data, ref, gains_c, rows, acc
+        plant_stage,
+        guidance_stage,
+        x0,
+        cfg,
+        vp,
+        field_gains(scenario),
+        goal,
+        kinds,
+        data,
+        ref,
+        gains_c,
+        rows,
+        acc,
     )
     rows = rows[:n_rows]
     metrics = compute_metrics(
