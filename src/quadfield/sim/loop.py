@@ -31,7 +31,7 @@ from quadfield.model.flatness import extended_state_from_flat
 from quadfield.model.frames import attitude_trig, wrap_angle
 from quadfield.navigation.potential import field_command
 from quadfield.sim import signals as G
-from quadfield.sim.integrators import axpy, rk4_combine
+from quadfield.sim.integrators import rk4_combine, rk4_stage_offset, rk4_stage_state
 from quadfield.world.obstacles import nearest_obstacle
 
 PLANT_MODEL = 0
@@ -384,7 +384,8 @@ def run_loop(
     x = x0.copy()
     xn = np.empty(n)
     stage_x = np.empty(n)
-    k1, k2, k3, k4 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    deriv = np.empty(n)
+    K = np.empty((4, n))  # the RK4 slopes k1..k4, one row per stage
     outs, refbuf, xm = np.zeros((4, 4)), np.zeros((4, 5)), np.zeros(S.N_EXTENDED)
     dt = cfg.dt_s
 
@@ -406,23 +407,12 @@ def run_loop(
     # controller evaluated at each like a continuous-time model.
     while True:
         t = k * dt
-        if stage == 0:
-            ts, kout = t, k1
-            for i in range(n):
-                stage_x[i] = x[i]
-        elif stage == 1:
-            ts, kout = t + 0.5 * dt, k2
-            axpy(x, 0.5 * dt, k1, stage_x)
-        elif stage == 2:
-            ts, kout = t + 0.5 * dt, k3
-            axpy(x, 0.5 * dt, k2, stage_x)
-        else:
-            ts, kout = t + dt, k4
-            axpy(x, dt, k3, stage_x)
+        h = rk4_stage_offset(stage, dt)
+        rk4_stage_state(x, h, K, stage, stage_x)
         st, rho, Ut1, U2, U3, U4 = closed_loop_rhs(
             plant,
             guidance,
-            ts,
+            t + h,
             stage_x,
             cfg,
             vp,
@@ -435,9 +425,11 @@ def run_loop(
             outs,
             refbuf,
             xm,
-            kout,
+            deriv,
             stage == 0,
         )
+        for i in range(n):
+            K[stage, i] = deriv[i]
         last = k == cfg.n_steps
         if stage == 0:
             if k % cfg.output_every == 0 and n_rows < rows.shape[0]:
@@ -454,7 +446,7 @@ def run_loop(
             stage += 1
             continue
         stage = 0
-        rk4_combine(x, dt, k1, k2, k3, k4, xn)
+        rk4_combine(x, dt, K, xn)
         finite = True
         for i in range(n):
             if not math.isfinite(xn[i]):
