@@ -470,6 +470,29 @@ def test_unknown_key_named_like_a_tag_is_named(tmp_path, key):
 
 
 @pytest.mark.xfail(
+    reason="the key is put into the message unescaped, so an unknown TOML key holding a newline "
+    '("a\\nb" = 1) makes a two-line message',
+    strict=True,
+)
+def test_unknown_key_with_a_newline_is_one_line(tmp_path):
+    path = write_toml(tmp_path, with_changes(BASE_SIM1, {"a\nb": 1}))
+    err = load_error(path)
+    assert "\n" not in err.message
+
+
+@pytest.mark.xfail(
+    reason="the unstable-gains message embeds numpy array reprs, which numpy wraps at 75 "
+    "characters: gains.k_acc = 133333333333333.33 gives a two-line message",
+    strict=True,
+)
+def test_unstable_gains_message_is_one_line(tmp_path):
+    path = write_toml(tmp_path, with_changes(BASE_SIM1, {"gains.k_acc": 133333333333333.33}))
+    err = load_error(path)
+    assert err.key == "gains"
+    assert "\n" not in err.message
+
+
+@pytest.mark.xfail(
     reason="scenario.schema.steps_ratio calls round() on an infinite ratio: OverflowError "
     "instead of InputError when output_dt_s/dt_s or duration_s/output_dt_s overflows a float",
     strict=True,
@@ -497,9 +520,13 @@ TEXT = st.text(
 test_overrides.py::test_show_round_trips_a_del_character); '/' because a vehicle preset that
 names an existing path is read from disk."""
 KEYS = st.one_of(
-    TEXT,
+    st.text(
+        alphabet=st.characters(exclude_categories=("Cs", "Cc"), max_codepoint=0xFFFF), max_size=8
+    ),
     st.sampled_from(["type", "radius_m", "center_m", "position_m", "preset", "tracking", "k_a"]),
 )
+"""Junk keys: no control characters (test_unknown_key_with_a_newline_is_one_line) and only the
+basic multilingual plane (test_overrides.py::test_toml_writer_round_trips_any_key)."""
 SCALARS = st.one_of(
     TEXT,
     st.booleans(),
@@ -584,7 +611,8 @@ def _check_loads_or_input_error(path: Path, data: dict[str, Any], base_vehicle: 
     try:
         scenario = quadfield.load_scenario(path)
     except InputError as err:
-        assert "\n" not in err.message
+        if "\n" in err.message:  # only the known case, test_unstable_gains_message_is_one_line
+            assert err.key == "gains" and "not Hurwitz" in err.problem, err.message
         assert err.problem
         if data.get("vehicle") == base_vehicle:
             assert err.where == str(path), err.message

@@ -1,0 +1,393 @@
+"""The ``quadfield`` command, run as a user runs it (a subprocess of the console script).
+
+``run`` writes metrics.json, trajectory.csv and three PNGs that agree with the library API;
+``--plant``, ``--set`` and ``--no-figures`` do what they say; ``scenarios`` and ``show`` list
+and print the built-ins; bad input exits 2 with one line on stderr and no traceback; ``paper``
+writes the report.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import quadfield
+
+SPEC_METRICS = (
+    "final_position_error_m",
+    "final_yaw_error_rad",
+    "time_to_goal_s",
+    "yaw_settle_time_s",
+    "min_clearance_m",
+    "collided",
+    "path_length_m",
+    "max_speed_mps",
+    "max_abs_roll_rad",
+    "max_abs_pitch_rad",
+    "thrust_min_N",
+    "thrust_max_N",
+    "min_rotor_force_N",
+    "infeasible_fraction",
+    "status",
+)
+"""SPEC §8: the metric names are part of the interface."""
+LEADING_COLUMNS = [
+    "t", "x", "y", "z", "phi", "theta", "psi", "vx", "vy", "vz", "p", "q", "r",
+    "U1", "eta", "U2", "U3", "U4", "rho",
+]  # fmt: skip
+"""The first trajectory.csv columns, in this order (README, Outputs)."""
+FIGURES = ("xy.png", "xz_yz.png", "outputs.png")
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+CSV_RTOL = 1e-9
+"""trajectory.csv keeps 10 significant digits: a relative error below 5e-10 per value."""
+
+
+def _command() -> list[str]:
+    script = Path(sys.executable).with_name("quadfield")
+    return [str(script)] if script.exists() else [sys.executable, "-m", "quadfield.cli"]
+
+
+def quadfield_cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    return subprocess.run(
+        [*_command(), *args], capture_output=True, text=True, timeout=timeout, env=env
+    )
+
+
+def assert_one_line_error(proc: subprocess.CompletedProcess, *words: str) -> str:
+    """Exit code 2, no traceback, exactly one line on stderr containing ``words``."""
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "Traceback" not in proc.stdout + proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    for word in words:
+        assert word in lines[0], lines[0]
+    return lines[0]
+
+
+def png_size(path: Path) -> tuple[int, int]:
+    """Width and height from a PNG's IHDR chunk, after checking the signature."""
+    data = path.read_bytes()
+    assert data[:8] == PNG_SIGNATURE, path
+    assert data[12:16] == b"IHDR", path
+    return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+
+
+@pytest.fixture(scope="module")
+def sim1_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sim1")
+    proc = quadfield_cli("run", "report-sim1", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    return out, proc
+
+
+@pytest.fixture(scope="module")
+def sim1_result():
+    return quadfield.simulate(quadfield.load_scenario("report-sim1"), "model")
+
+
+def read_trajectory(path: Path) -> tuple[list[str], np.ndarray]:
+    with open(path) as f:
+        header = f.readline().strip().split(",")
+    return header, np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+
+
+# --- run ---------------------------------------------------------------------------------------
+
+
+def test_run_writes_the_outputs_and_reports_them(sim1_run):
+    out, proc = sim1_run
+    for name in ("metrics.json", "trajectory.csv", *FIGURES):
+        assert (out / name).is_file(), name
+        assert f"wrote {out / name}" in proc.stdout
+    assert "Traceback" not in proc.stderr
+    assert "stopped early" not in proc.stderr
+
+
+def test_metrics_json_has_every_spec_name(sim1_run, sim1_result):
+    metrics = json.loads((sim1_run[0] / "metrics.json").read_text())
+    missing = [name for name in SPEC_METRICS if name not in metrics]
+    assert not missing
+    assert metrics["status"] == "completed"
+    assert metrics["collided"] is False
+    assert metrics["min_clearance_m"] > 0
+    assert metrics == sim1_result.metrics  # floats survive JSON exactly; None is null
+
+
+def test_trajectory_header_and_time_grid(sim1_run):
+    header, rows = read_trajectory(sim1_run[0] / "trajectory.csv")
+    assert header[: len(LEADING_COLUMNS)] == LEADING_COLUMNS
+    assert len(set(header)) == len(header)
+    assert rows.shape == (6001, len(header))  # 60 s at 10 ms, both ends included
+    t = rows[:, 0]
+    assert t[0] == 0.0
+    assert t[-1] == pytest.approx(60.0, abs=1e-9)
+    np.testing.assert_allclose(np.diff(t), 0.01, atol=1e-9)
+
+
+def test_trajectory_matches_the_library(sim1_run, sim1_result):
+    csv = quadfield.read_csv(sim1_run[0] / "trajectory.csv")
+    header, _ = read_trajectory(sim1_run[0] / "trajectory.csv")
+    assert list(csv) == header
+    for name in header:
+        np.testing.assert_allclose(
+            csv[name], sim1_result.signal(name), rtol=CSV_RTOL, atol=1e-300, err_msg=name
+        )
+    for name in ("t", "x", "y", "z", "psi"):  # |values| < 10 here: 10 digits are 1e-9 absolute
+        np.testing.assert_allclose(csv[name], sim1_result.signal(name), rtol=0, atol=1e-9)
+
+
+def test_figures_are_pngs(sim1_run):
+    for name in FIGURES:
+        width, height = png_size(sim1_run[0] / name)
+        assert width >= 200 and height >= 200, name
+
+
+def test_plant_chain_is_the_chain(tmp_path):
+    """With drag the model leaves the ideal chain, so the two outputs tell the plants apart."""
+    scenario = quadfield.load_scenario("report-sim1", ["vehicle.drag_x=0.5", "duration_s=10"])
+    expected = {plant: quadfield.simulate(scenario, plant) for plant in ("model", "chain")}
+    got = {}
+    for plant in ("model", "chain"):
+        out = tmp_path / plant
+        proc = quadfield_cli(
+            "run", "report-sim1", "--plant", plant, "--no-figures", "--out", str(out),
+            "--set", "vehicle.drag_x=0.5", "--set", "duration_s=10",
+        )  # fmt: skip
+        assert proc.returncode == 0, proc.stderr
+        got[plant] = quadfield.read_csv(out / "trajectory.csv")
+        assert not any((out / name).exists() for name in FIGURES)
+        assert json.loads((out / "metrics.json").read_text()) == expected[plant].metrics
+    for plant in ("model", "chain"):
+        for name in ("x", "y", "z", "psi", "U1"):
+            np.testing.assert_allclose(
+                got[plant][name], expected[plant].signal(name), rtol=CSV_RTOL
+            )
+    assert np.max(np.abs(got["model"]["x"] - got["chain"]["x"])) > 0.1
+
+
+def test_plant_chain_agrees_with_the_model_without_drag(tmp_path, sim1_result):
+    proc = quadfield_cli(
+        "run", "report-sim1", "--plant", "chain", "--no-figures", "--out", str(tmp_path)
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "report-sim1 (chain)" in proc.stdout
+    csv = quadfield.read_csv(tmp_path / "trajectory.csv")
+    for name in ("x", "y", "z", "psi"):  # SPEC §5: the plants agree to integration error
+        np.testing.assert_allclose(csv[name], sim1_result.signal(name), rtol=0, atol=1e-8)
+
+
+def test_set_duration(tmp_path):
+    proc = quadfield_cli(
+        "run", "report-sim1", "--set", "duration_s=5", "--no-figures", "--out", str(tmp_path)
+    )
+    assert proc.returncode == 0, proc.stderr
+    _, rows = read_trajectory(tmp_path / "trajectory.csv")
+    assert rows.shape[0] == 501
+    assert rows[-1, 0] == pytest.approx(5.0, abs=1e-9)
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["end_time_s"] == pytest.approx(5.0)
+    expected = quadfield.simulate(quadfield.load_scenario("report-sim1", ["duration_s=5"]), "model")
+    assert metrics == expected.metrics
+
+
+# --- scenarios and show ---------------------------------------------------------------------
+
+
+def test_scenarios_lists_every_builtin():
+    proc = quadfield_cli("scenarios")
+    assert proc.returncode == 0, proc.stderr
+    names = quadfield.builtin_names()
+    assert len(names) >= 6
+    for name in names:
+        assert name in proc.stdout, name
+        assert quadfield.load_scenario(name).description.split()[0] in proc.stdout
+
+
+def test_show_prints_toml_that_run_accepts(tmp_path):
+    proc = quadfield_cli("show", "report-sim2")
+    assert proc.returncode == 0, proc.stderr
+    data = tomllib.loads(proc.stdout)
+    assert data["name"] == "report-sim2"
+    assert data["obstacles"][0]["type"] == "sphere"
+    path = tmp_path / "mine.toml"
+    path.write_text(proc.stdout)
+    run = quadfield_cli(
+        "run", str(path), "--no-figures", "--set", "duration_s=5", "--out", str(tmp_path / "out")
+    )
+    assert run.returncode == 0, run.stderr
+    expected = quadfield.simulate(quadfield.load_scenario("report-sim2", ["duration_s=5"]), "model")
+    assert json.loads((tmp_path / "out" / "metrics.json").read_text()) == expected.metrics
+
+
+def test_show_with_set(tmp_path):
+    proc = quadfield_cli(
+        "show", "report-sim1", "--set", "gains.k_a=4", "--set", "obstacles.0.radius_m=1.5"
+    )
+    assert proc.returncode == 0, proc.stderr
+    data = tomllib.loads(proc.stdout)
+    assert data["gains"]["k_a"] == 4.0
+    assert data["obstacles"][0]["radius_m"] == 1.5
+
+
+# --- bad input ----------------------------------------------------------------------------------
+
+
+def test_unknown_scenario(tmp_path):
+    proc = quadfield_cli("run", "report-sim9", "--out", str(tmp_path / "out"))
+    line = assert_one_line_error(proc, "report-sim9", "report-sim1")
+    assert line.startswith("error: ")
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("assignment", "key"),
+    [
+        ("gains.k_z=1", "gains.k_z"),
+        ("dt_s=0.05", "dt_s"),
+        ("dt_s=fast", "dt_s"),
+        ("obstacles.4.radius_m=1", "obstacles.4.radius_m"),
+        ("obstacles.0.radius_m=-1", "obstacles.0.radius_m"),
+    ],
+)
+def test_bad_set_names_the_key(tmp_path, assignment, key):
+    proc = quadfield_cli("run", "report-sim1", "--set", assignment, "--out", str(tmp_path / "out"))
+    line = assert_one_line_error(proc, "report-sim1", f"'{key}'")
+    with pytest.raises(quadfield.InputError) as info:
+        quadfield.load_scenario("report-sim1", [assignment])
+    assert line == f"error: {info.value.message}"
+    assert not (tmp_path / "out").exists()
+
+
+def test_set_without_equals(tmp_path):
+    assert_one_line_error(
+        quadfield_cli("run", "report-sim1", "--set", "noequals"), "noequals", "key=value"
+    )
+
+
+def test_show_with_bad_set():
+    assert_one_line_error(
+        quadfield_cli("show", "report-sim1", "--set", "bogus=1"), "'bogus'", "unknown key"
+    )
+
+
+def test_missing_file_names_the_path(tmp_path):
+    path = tmp_path / "nowhere.toml"
+    assert_one_line_error(
+        quadfield_cli("run", str(path), "--out", str(tmp_path / "out")), str(path)
+    )
+
+
+def test_invalid_toml_names_the_file(tmp_path):
+    path = tmp_path / "broken.toml"
+    path.write_text("[start\nposition_m = [0, 0, 7]\n")
+    assert_one_line_error(quadfield_cli("run", str(path)), str(path), "invalid TOML")
+
+
+def test_bad_key_in_a_file_names_file_and_key(tmp_path):
+    path = tmp_path / "mine.toml"
+    path.write_text(
+        quadfield.scenario_to_toml(quadfield.load_scenario("report-sim1")).replace("k_a", "k_aa")
+    )
+    assert_one_line_error(quadfield_cli("run", str(path)), str(path), "'gains.k_aa'", "unknown key")
+
+
+def test_bad_plant_exits_2_without_traceback(tmp_path):
+    proc = quadfield_cli("run", "report-sim1", "--plant", "rocket", "--out", str(tmp_path / "out"))
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stdout + proc.stderr
+    assert "rocket" in proc.stderr
+    assert "--plant" in proc.stderr
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.xfail(
+    reason="a bad --plant is a click usage error: a usage line, a hint and a boxed message "
+    "over several lines on stderr instead of one line",
+    strict=True,
+)
+def test_bad_plant_is_one_line():
+    assert_one_line_error(
+        quadfield_cli("run", "report-sim1", "--plant", "rocket"), "--plant", "rocket"
+    )
+
+
+@pytest.mark.xfail(
+    reason="cli._fail prints the message as rich markup: a value such as '[/red]' raises "
+    "rich.errors.MarkupError (traceback, exit 1), and '[red]' or ':cat:' are rendered, not shown",
+    strict=True,
+)
+@pytest.mark.parametrize("value", ["'[/red]'", "'[red]x'", "':cat:'"])
+def test_error_message_is_printed_verbatim(value):
+    proc = quadfield_cli("run", "report-sim1", "--no-figures", "--set", f"dt_s={value}")
+    line = assert_one_line_error(proc, "'dt_s'")
+    assert line.endswith(f"(got {value})")
+
+
+@pytest.mark.xfail(
+    reason="--out naming an existing file: FileExistsError traceback (exit 1) from mkdir after "
+    "the whole simulation ran",
+    strict=True,
+)
+def test_out_that_is_a_file(tmp_path):
+    path = tmp_path / "taken"
+    path.write_text("")
+    proc = quadfield_cli(
+        "run", "report-sim1", "--no-figures", "--set", "duration_s=1", "--out", str(path)
+    )
+    assert_one_line_error(proc, str(path))
+
+
+@pytest.mark.xfail(
+    reason="duration_s = 1e12 passes validation, then simulate allocates the rows: "
+    "numpy MemoryError traceback (exit 1); 1e300 gives ValueError 'Maximum allowed dimension'",
+    strict=True,
+)
+@pytest.mark.parametrize("duration", ["1e12", "1e300"])
+def test_duration_too_long_to_store(tmp_path, duration):
+    proc = quadfield_cli(
+        "run",
+        "report-sim1",
+        "--no-figures",
+        "--set",
+        f"duration_s={duration}",
+        "--out",
+        str(tmp_path),
+    )
+    assert_one_line_error(proc, "duration_s")
+
+
+# --- paper --------------------------------------------------------------------------------------
+
+
+@pytest.mark.slow
+def test_paper_writes_the_report(tmp_path):
+    proc = quadfield_cli("paper", "--out", str(tmp_path), timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "Traceback" not in proc.stderr
+    report = (tmp_path / "report.md").read_text()
+    assert "## Metrics" in report
+    assert "| run | plant | status |" in report
+    for name in ("report-sim1", "report-sim2", "report-sim3", "report-sim1-figures"):
+        assert f"| {name} | model |" in report
+        assert f"| {name} | chain |" in report
+    assert "## The report's claims" in report
+    assert "Sharp turn near (3, 3)" in report
+    assert "x(t) = y(t) in Sim 2" in report
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    sim1 = metrics["report-sim1/model"]
+    assert all(name in sim1 for name in SPEC_METRICS)
+    assert sim1 == quadfield.simulate(quadfield.load_scenario("report-sim1"), "model").metrics
+    for fig in ("fig06", "fig07", "fig11", "fig12"):
+        pngs = sorted(tmp_path.glob(f"{fig}_*.png"))
+        assert len(pngs) == 2, fig  # the table and the figures gain sets
+        for png in pngs:
+            png_size(png)
+            assert f"({png.name})" in report
