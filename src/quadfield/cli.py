@@ -7,13 +7,13 @@ problem, and exits with code 2; no traceback.
 from __future__ import annotations
 
 import sys
-from enum import StrEnum
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, NoReturn
 
 import typer
 from rich.console import Console
 from rich.table import Table
+from rich.text import Text
 
 from quadfield.errors import InputError
 
@@ -28,16 +28,27 @@ console = Console()
 err_console = Console(stderr=True)
 
 
-class Plant(StrEnum):
-    """Which plant the controller drives."""
-
-    model = "model"
-    chain = "chain"
+PLANTS = ("model", "chain")
 
 
-def _fail(exc: InputError) -> None:
-    err_console.print(f"[bold red]error:[/] {exc.message}", highlight=False, soft_wrap=True)
+def _fail(exc: InputError) -> NoReturn:
+    """Print the one-line message verbatim (no markup, no emoji) and exit with code 2."""
+    err_console.print(Text.assemble(("error:", "bold red"), " ", exc.message), soft_wrap=True)
     raise typer.Exit(code=2)
+
+
+def _say(text: str) -> None:
+    console.print(Text(text), soft_wrap=True)
+
+
+def _prepare_out(out: Path) -> None:
+    """Refuse an output folder that cannot be one, before any work is done."""
+    if out.exists() and not out.is_dir():
+        raise InputError("--out", None, f"'{out}' exists and is not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError("--out", None, f"cannot create '{out}': {exc.strerror}") from None
 
 
 SetOption = Annotated[
@@ -56,8 +67,9 @@ def run(
         str, typer.Argument(help="A built-in name (see `scenarios`) or a TOML file.")
     ],
     plant: Annotated[
-        Plant, typer.Option(help="model: eq. (4) + FL; chain: ideal integrators.")
-    ] = Plant.model,
+        str,
+        typer.Option(help="model: eq. (4) + FL; chain: ideal integrators.", metavar="model|chain"),
+    ] = "model",
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/run"),
     set_: SetOption = None,
     figures: Annotated[bool, typer.Option(help="Write the PNG figures.")] = True,
@@ -67,10 +79,15 @@ def run(
     from quadfield.sim.simulate import simulate
 
     try:
+        if plant not in PLANTS:
+            raise InputError(
+                "--plant", None, f"unknown plant {plant!r}; use one of: {', '.join(PLANTS)}"
+            )
         sc = load_scenario(scenario, set_ or [])
+        _prepare_out(out)
     except InputError as exc:
         _fail(exc)
-    result = simulate(sc, plant.value)
+    result = simulate(sc, plant)
     written = [result.write_metrics(out / "metrics.json"), result.to_csv(out / "trajectory.csv")]
     if figures:
         from quadfield.viz.figures import plot_outputs, plot_xy, plot_xz_yz, save
@@ -78,23 +95,26 @@ def run(
         written.append(save(plot_xy(result), out / "xy.png"))
         written.append(save(plot_xz_yz(result), out / "xz_yz.png"))
         written.append(save(plot_outputs(result), out / "outputs.png"))
-    _print_metrics(result.metrics, f"{sc.name} ({plant.value})")
+    _print_metrics(result.metrics, f"{sc.name} ({plant})")
     for path in written:
-        console.print(f"wrote {path}", highlight=False)
+        _say(f"wrote {path}")
     if result.metrics["status"] in ("singular", "diverged"):
         err_console.print(
-            f"[yellow]warning:[/] the run stopped early at t = {result.metrics['end_time_s']:.3f} s "
-            f"({result.metrics['status']}); outputs up to then were written."
+            Text.assemble(
+                ("warning:", "yellow"),
+                f" the run stopped early at t = {result.metrics['end_time_s']:.3f} s "
+                f"({result.metrics['status']}); outputs up to then were written.",
+            )
         )
 
 
 def _print_metrics(metrics: dict, title: str) -> None:
-    table = Table(title=title, show_header=True, header_style="bold")
+    table = Table(title=Text(title), show_header=True, header_style="bold")
     table.add_column("metric")
     table.add_column("value", justify="right")
     for key, value in metrics.items():
         text = "—" if value is None else f"{value:.6g}" if isinstance(value, float) else str(value)
-        table.add_row(key, text)
+        table.add_row(key, Text(text))
     console.print(table)
 
 
@@ -107,6 +127,10 @@ def paper(
 
     from quadfield import paper as reproduction
 
+    try:
+        _prepare_out(out)
+    except InputError as exc:
+        _fail(exc)
     plan = reproduction.planned_runs()
     with Progress(
         TextColumn("[bold]{task.description}"),
@@ -123,9 +147,7 @@ def paper(
         progress.update(task, description="figures and report")
         paths = reproduction.write_outputs(runs, out)
         progress.update(task, advance=1, description="done")
-    console.print(
-        f"wrote {len(paths)} files into {out}/ (see {out / 'report.md'})", highlight=False
-    )
+    _say(f"wrote {len(paths)} files into {out}/ (see {out / 'report.md'})")
 
 
 @app.command()
@@ -137,7 +159,7 @@ def scenarios() -> None:
     table.add_column("name")
     table.add_column("description")
     for name in builtin_names():
-        table.add_row(name, load_scenario(name).description)
+        table.add_row(name, Text(load_scenario(name).description))
     console.print(table)
 
 

@@ -3,6 +3,13 @@
 from __future__ import annotations
 
 
+def printable(text: str) -> str:
+    """``text`` on one line: control characters (newlines included) shown as escapes."""
+    return "".join(
+        c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text
+    )
+
+
 class InputError(ValueError):
     """Bad user input (a scenario, preset or option).
 
@@ -18,7 +25,8 @@ class InputError(ValueError):
 
     @property
     def message(self) -> str:
-        """The one-line message: ``where: key: problem``."""
+        """The one-line message: ``where: key 'KEY': problem`` (control characters escaped)."""
+        problem = " ".join(printable(line) for line in self.problem.splitlines())
         if self.key:
-            return f"{self.where}: key '{self.key}': {self.problem}"
-        return f"{self.where}: {self.problem}"
+            return f"{printable(self.where)}: key '{printable(self.key)}': {problem}"
+        return f"{printable(self.where)}: {problem}"

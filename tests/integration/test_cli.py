@@ -308,22 +308,12 @@ def test_bad_plant_exits_2_without_traceback(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-@pytest.mark.xfail(
-    reason="a bad --plant is a click usage error: a usage line, a hint and a boxed message "
-    "over several lines on stderr instead of one line",
-    strict=True,
-)
 def test_bad_plant_is_one_line():
     assert_one_line_error(
         quadfield_cli("run", "report-sim1", "--plant", "rocket"), "--plant", "rocket"
     )
 
 
-@pytest.mark.xfail(
-    reason="cli._fail prints the message as rich markup: a value such as '[/red]' raises "
-    "rich.errors.MarkupError (traceback, exit 1), and '[red]' or ':cat:' are rendered, not shown",
-    strict=True,
-)
 @pytest.mark.parametrize("value", ["'[/red]'", "'[red]x'", "':cat:'"])
 def test_error_message_is_printed_verbatim(value):
     proc = quadfield_cli("run", "report-sim1", "--no-figures", "--set", f"dt_s={value}")
@@ -331,11 +321,6 @@ def test_error_message_is_printed_verbatim(value):
     assert line.endswith(f"(got {value})")
 
 
-@pytest.mark.xfail(
-    reason="--out naming an existing file: FileExistsError traceback (exit 1) from mkdir after "
-    "the whole simulation ran",
-    strict=True,
-)
 def test_out_that_is_a_file(tmp_path):
     path = tmp_path / "taken"
     path.write_text("")
@@ -345,11 +330,6 @@ def test_out_that_is_a_file(tmp_path):
     assert_one_line_error(proc, str(path))
 
 
-@pytest.mark.xfail(
-    reason="duration_s = 1e12 passes validation, then simulate allocates the rows: "
-    "numpy MemoryError traceback (exit 1); 1e300 gives ValueError 'Maximum allowed dimension'",
-    strict=True,
-)
 @pytest.mark.parametrize("duration", ["1e12", "1e300"])
 def test_duration_too_long_to_store(tmp_path, duration):
     proc = quadfield_cli(

@@ -343,22 +343,12 @@ def test_round_trip_is_exact_for_arbitrary_floats_and_text(k_a, radius, yaw, nam
         assert quadfield.load_scenario(path) == original
 
 
-@pytest.mark.xfail(
-    reason="toml_writer writes DEL (U+007F) raw inside a basic string, which TOML forbids: "
-    "show prints a file that load_scenario refuses as invalid TOML",
-    strict=True,
-)
 def test_show_round_trips_a_del_character(tmp_path):
     original, again, _ = round_trip(tmp_path, "report-sim1", 'description="a\\u007fb"')
     assert original.description == "a\x7fb"
     assert again == original
 
 
-@pytest.mark.xfail(
-    reason="toml_writer quotes keys with json.dumps (ensure_ascii=True), which writes a key "
-    "outside the basic multilingual plane as a surrogate pair that TOML refuses",
-    strict=True,
-)
 def test_toml_writer_round_trips_any_key():
     data = {"\U00010000": 1, "clé": {"ψ": 2.0}}
     assert tomllib.loads(toml_writer.dumps(data)) == data

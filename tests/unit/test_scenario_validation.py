@@ -342,8 +342,8 @@ CASES = [
         "waypoint times not increasing",
         {"tracking.reference.times_s": [0.0, 6.0, 5.0]},
         BASE_TRACKING,
-        "tracking.reference",
-        ["increasing"],
+        "tracking.reference.times_s",
+        ["increase"],
     ),
     (
         "unknown reference type",
@@ -443,11 +443,6 @@ def test_unknown_vehicle_preset_in_a_builtin_names_the_key():
     assert "no-such-quad" in info.value.message
 
 
-@pytest.mark.xfail(
-    reason='errors from the vehicle preset replace the scenario file with "vehicle preset '
-    "'NAME'\" as `where`, so the message does not name the scenario file",
-    strict=True,
-)
 def test_unknown_vehicle_preset_in_a_file_names_the_file(tmp_path):
     path = write_toml(tmp_path, with_changes(BASE_SIM1, {"vehicle.preset": "no-such-quad"}))
     err = load_error(path)
@@ -456,12 +451,6 @@ def test_unknown_vehicle_preset_in_a_file_names_the_file(tmp_path):
     assert_one_clear_line(err, path)
 
 
-@pytest.mark.xfail(
-    reason="loader._validation_message drops every location part equal to a discriminator tag "
-    "(sphere, cylinder, hold, line, circle, waypoints), so an unknown key with such a name "
-    "is reported without its name",
-    strict=True,
-)
 @pytest.mark.parametrize("key", ["line", "gains.sphere"])
 def test_unknown_key_named_like_a_tag_is_named(tmp_path, key):
     path = write_toml(tmp_path, with_changes(BASE_SIM1, {key: 1}))
@@ -469,22 +458,12 @@ def test_unknown_key_named_like_a_tag_is_named(tmp_path, key):
     assert err.key == key
 
 
-@pytest.mark.xfail(
-    reason="the key is put into the message unescaped, so an unknown TOML key holding a newline "
-    '("a\\nb" = 1) makes a two-line message',
-    strict=True,
-)
 def test_unknown_key_with_a_newline_is_one_line(tmp_path):
     path = write_toml(tmp_path, with_changes(BASE_SIM1, {"a\nb": 1}))
     err = load_error(path)
     assert "\n" not in err.message
 
 
-@pytest.mark.xfail(
-    reason="the unstable-gains message embeds numpy array reprs, which numpy wraps at 75 "
-    "characters: gains.k_acc = 133333333333333.33 gives a two-line message",
-    strict=True,
-)
 def test_unstable_gains_message_is_one_line(tmp_path):
     path = write_toml(tmp_path, with_changes(BASE_SIM1, {"gains.k_acc": 133333333333333.33}))
     err = load_error(path)
@@ -492,11 +471,6 @@ def test_unstable_gains_message_is_one_line(tmp_path):
     assert "\n" not in err.message
 
 
-@pytest.mark.xfail(
-    reason="scenario.schema.steps_ratio calls round() on an infinite ratio: OverflowError "
-    "instead of InputError when output_dt_s/dt_s or duration_s/output_dt_s overflows a float",
-    strict=True,
-)
 @pytest.mark.parametrize(
     "changes",
     [
@@ -514,11 +488,10 @@ def test_step_ratio_overflow_is_an_input_error(tmp_path, changes):
 # --- property-based: arbitrary broken files ---------------------------------------------------
 
 TEXT = st.text(
-    alphabet=st.characters(exclude_categories=("Cs",), exclude_characters="\x7f/"), max_size=12
+    alphabet=st.characters(exclude_categories=("Cs",), exclude_characters="/"), max_size=12
 )
-"""Junk text. DEL is left out because the TOML writer cannot write it (see
-test_overrides.py::test_show_round_trips_a_del_character); '/' because a vehicle preset that
-names an existing path is read from disk."""
+"""Junk text. '/' is left out because a vehicle preset that names an existing path is read
+from disk."""
 KEYS = st.one_of(
     st.text(
         alphabet=st.characters(exclude_categories=("Cs", "Cc"), max_codepoint=0xFFFF), max_size=8
@@ -587,38 +560,14 @@ def broken_scenario(draw: Any) -> dict[str, Any]:
     return data
 
 
-def _positive_number(value: Any) -> float | None:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        return None
-    try:
-        number = float(value)
-    except OverflowError:
-        return None
-    return number if math.isfinite(number) and number > 0 else None
-
-
-def _step_ratio_overflows(data: dict[str, Any]) -> bool:
-    """Whether the time steps hit the known OverflowError (test_step_ratio_overflow_is_an_input_error)."""
-    dt = _positive_number(data.get("dt_s", 1e-3))
-    out = _positive_number(data.get("output_dt_s", 1e-2))
-    duration = _positive_number(data.get("duration_s", 60.0))
-    if dt is None or out is None or duration is None:
-        return False
-    return math.isinf(out / dt) or math.isinf(duration / out)
-
-
 def _check_loads_or_input_error(path: Path, data: dict[str, Any], base_vehicle: Any) -> None:
     try:
         scenario = quadfield.load_scenario(path)
     except InputError as err:
-        if "\n" in err.message:  # only the known case, test_unstable_gains_message_is_one_line
-            assert err.key == "gains" and "not Hurwitz" in err.problem, err.message
+        assert "\n" not in err.message, err.message
         assert err.problem
         if data.get("vehicle") == base_vehicle:
             assert err.where == str(path), err.message
-    except OverflowError:
-        if not _step_ratio_overflows(data):
-            raise
     else:
         assert isinstance(scenario, Scenario)
 

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
-from quadfield.control.linear import check_hurwitz, coefficients_from_poles
+from quadfield.control.linear import coefficients_from_poles, is_hurwitz
 from quadfield.errors import InputError
 from quadfield.navigation.potential import FieldGains, closed_loop_polynomials
 from quadfield.scenario import toml_writer
@@ -23,6 +23,12 @@ MAX_DT_S = 0.01
 """Largest integration step accepted (s): the controller runs at every RK4 stage."""
 MAX_DT_TIMES_POLE = 0.5
 """dt times the fastest obstacle-free closed-loop pole must stay below this (accuracy)."""
+MIN_DT_S = 1e-6
+"""Smallest integration step accepted (s)."""
+MAX_STEPS = 10**9
+"""Most integration steps in one run (about a quarter of an hour of computing here)."""
+MAX_ROWS = 10**7
+"""Most stored output rows in one run (about 2 GB of memory)."""
 
 FIGURES_GAINS = {"k_a": 5.0, "k_r": 8.0, "k_y": 5.0, "k_psi": 40.0}
 """The gain set that reproduces the report's plots (SPEC §5); the rest as the table."""
@@ -114,11 +120,22 @@ def apply_override(raw: dict[str, Any], assignment: str, where: str) -> None:
             raise InputError(where, key, f"--set: '{'.'.join(parts[:i])}' is not a table")
 
 
+_UNION_TAGS = ("sphere", "cylinder", "hold", "line", "circle", "waypoints")
+
+
 def _validation_message(exc: ValidationError) -> tuple[str, str]:
     err = exc.errors()[0]
-    loc = [str(p) for p in err["loc"]]
-    # drop the discriminator tag pydantic inserts for tagged unions
-    loc = [p for p in loc if p not in ("sphere", "cylinder", "hold", "line", "circle", "waypoints")]
+    raw_loc = list(err["loc"])
+    # drop the discriminator tag pydantic inserts after a list index or the reference key
+    loc = [
+        str(p)
+        for i, p in enumerate(raw_loc)
+        if not (
+            p in _UNION_TAGS
+            and i > 0
+            and (isinstance(raw_loc[i - 1], int) or raw_loc[i - 1] == "reference")
+        )
+    ]
     msg = err["msg"]
     if err["type"] == "extra_forbidden":
         msg = "unknown key"
@@ -132,7 +149,17 @@ def _validation_message(exc: ValidationError) -> tuple[str, str]:
 
 def vehicle_params(scenario: Scenario, where: str) -> VehicleParams:
     """The scenario's vehicle: its preset with the scenario's overrides applied, checked."""
-    preset = load_preset(scenario.vehicle.preset)
+    try:
+        preset = load_preset(scenario.vehicle.preset)
+    except InputError as exc:
+        detail = (
+            exc.problem
+            if exc.key in (None, "vehicle.preset")
+            else f"key '{exc.key}': {exc.problem}"
+        )
+        raise InputError(
+            where, "vehicle.preset", f"{scenario.vehicle.preset!r}: {detail}"
+        ) from None
     overrides = {
         k: v for k, v in scenario.vehicle.model_dump(exclude={"preset"}).items() if v is not None
     }
@@ -164,16 +191,44 @@ def as_poles(poles: list[Any]) -> np.ndarray:
     return np.array([complex(p[0], p[1]) if isinstance(p, tuple | list) else p for p in poles])
 
 
+_POSITION_POLY = "s^4 + k_jerk s^3 + k_acc s^2 + k_vel s + k_a"
+_YAW_POLY = "s^2 + k_psi s + k_y"
+
+
+def _format_roots(roots: np.ndarray) -> str:
+    parts = []
+    for r in roots:
+        parts.append(
+            f"{r.real:.4g}{r.imag:+.4g}j" if abs(r.imag) > 1e-12 * abs(r) else f"{r.real:.4g}"
+        )
+    return ", ".join(parts)
+
+
+def _unstable_message(poly: np.ndarray, name: str) -> str:
+    """One line: which obstacle-free polynomial is not Hurwitz, its unstable roots, the rule."""
+    with np.errstate(all="ignore"):
+        roots = np.roots(poly) if np.all(np.isfinite(poly)) else np.array([])
+    bad = roots[roots.real >= -1e-6 * np.abs(roots)]
+    rule = (
+        "every gain > 0 and k_jerk k_acc > k_vel and k_jerk k_acc k_vel > k_vel^2 + k_jerk^2 k_a"
+        if name == _POSITION_POLY
+        else "k_psi > 0 and k_y > 0"
+    )
+    where_roots = (
+        f"; offending roots (Re >= 0 or damping below 1e-6): {_format_roots(bad)}"
+        if bad.size
+        else ""
+    )
+    label = "position" if name == _POSITION_POLY else "yaw"
+    return f"the obstacle-free closed loop is unstable: its {label} polynomial {name} is not Hurwitz (needs {rule}){where_roots}"
+
+
 def _fastest_pole(scenario: Scenario, where: str) -> float:
     if scenario.guidance == "field":
         pos, yaw = closed_loop_polynomials(field_gains(scenario))
-        try:
-            check_hurwitz(pos[::-1][:-1], "position")
-            check_hurwitz(yaw[::-1][:-1], "yaw")
-        except ValueError as exc:
-            raise InputError(
-                where, "gains", f"the obstacle-free closed loop is unstable: {exc}"
-            ) from None
+        for poly, name in ((pos, _POSITION_POLY), (yaw, _YAW_POLY)):
+            if not is_hurwitz(poly[::-1][:-1]):
+                raise InputError(where, "gains", _unstable_message(poly, name))
         roots = np.concatenate([np.roots(pos), np.roots(yaw)])
     else:
         if scenario.tracking is None:
@@ -190,11 +245,47 @@ def _fastest_pole(scenario: Scenario, where: str) -> float:
     return float(np.max(np.abs(roots))) if roots.size else 0.0
 
 
+def _check_reference_times(ref: Any, dt_s: float, where: str) -> None:
+    """Reference durations and time gaps must span at least one integration step."""
+    spans: list[tuple[str, float]] = []
+    if ref.type == "line":
+        spans = [("duration_s", ref.duration_s)]
+    elif ref.type == "circle":
+        spans = [("period_s", ref.period_s)]
+    elif ref.type == "waypoints":
+        spans = [("times_s", b - a) for a, b in zip(ref.times_s, ref.times_s[1:], strict=False)]
+    for key, span in spans:
+        if not span >= dt_s:
+            raise InputError(
+                where,
+                f"tracking.reference.{key}",
+                f"spans {span:.3g} s, less than one step (dt_s = {dt_s} s)"
+                + ("; times must increase" if span <= 0 else ""),
+            )
+
+
 def check_scenario(scenario: Scenario, where: str) -> None:
     """Semantic checks beyond the schema; raise InputError naming the key."""
     vehicle_params(scenario, where)
     if scenario.dt_s > MAX_DT_S:
         raise InputError(where, "dt_s", f"{scenario.dt_s} s is too large: at most {MAX_DT_S} s")
+    if scenario.dt_s < MIN_DT_S:
+        raise InputError(where, "dt_s", f"{scenario.dt_s} s is too small: at least {MIN_DT_S} s")
+    steps = scenario.duration_s / scenario.dt_s
+    if steps > MAX_STEPS:
+        raise InputError(
+            where,
+            "duration_s",
+            f"{scenario.duration_s} s at dt_s = {scenario.dt_s} s is {steps:.3g} steps; at most {MAX_STEPS:.0e} per run",
+        )
+    rows = scenario.duration_s / scenario.output_dt_s
+    if rows > MAX_ROWS:
+        raise InputError(
+            where,
+            "output_dt_s",
+            f"{scenario.duration_s} s stored every {scenario.output_dt_s} s is {rows:.3g} rows; "
+            f"at most {MAX_ROWS:.0e}: raise output_dt_s",
+        )
     fastest = _fastest_pole(scenario, where)
     if scenario.dt_s * fastest > MAX_DT_TIMES_POLE:
         raise InputError(
@@ -218,6 +309,7 @@ def check_scenario(scenario: Scenario, where: str) -> None:
     if scenario.guidance == "tracking" and scenario.tracking is not None:
         from quadfield.sim.build import build_reference
 
+        _check_reference_times(scenario.tracking.reference, scenario.dt_s, where)
         try:
             build_reference(scenario.tracking.reference)
         except ValueError as exc:

@@ -19,6 +19,8 @@ Vec3 = tuple[Num, Num, Num]
 Vec2 = tuple[Num, Num]
 Positive = Annotated[float, Field(gt=0, strict=True)]
 NonNegative = Annotated[float, Field(ge=0, strict=True)]
+Yaw = Annotated[float, Field(ge=-100.0, le=100.0, strict=True)]
+"""A yaw angle (rad); within +-100 rad so that wrapping stays exact."""
 
 
 class Strict(BaseModel):
@@ -31,7 +33,7 @@ class Pose(Strict):
     """A configuration p = [x, y, z, psi] of the vehicle."""
 
     position_m: Vec3
-    yaw_rad: Num = 0.0
+    yaw_rad: Yaw = 0.0
 
 
 VehicleOverrides = create_model(
@@ -185,5 +187,7 @@ class Scenario(Strict):
 def steps_ratio(numerator: float, denominator: float) -> int | None:
     """``numerator / denominator`` when it is an integer to 1e-9, else None."""
     ratio = numerator / denominator
+    if not math.isfinite(ratio):
+        return None
     k = round(ratio)
     return k if k >= 1 and math.isclose(ratio, k, rel_tol=1e-9, abs_tol=1e-9) else None

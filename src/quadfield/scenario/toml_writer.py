@@ -6,7 +6,6 @@ of tables); the output reads back with ``tomllib`` to the same data.
 
 from __future__ import annotations
 
-import json
 import math
 from typing import Any
 
@@ -23,7 +22,7 @@ def _value(v: Any) -> str:
             return "inf" if v > 0 else "-inf"
         return repr(v)
     if isinstance(v, str):
-        return json.dumps(v, ensure_ascii=False)
+        return _string(v)
     if isinstance(v, list | tuple):
         return "[" + ", ".join(_value(x) for x in v) + "]"
     if isinstance(v, dict):
@@ -31,9 +30,34 @@ def _value(v: Any) -> str:
     raise TypeError(f"cannot write {type(v).__name__} as TOML")
 
 
+_ESCAPES = {
+    '"': '\\"',
+    "\\": "\\\\",
+    "\b": "\\b",
+    "\t": "\\t",
+    "\n": "\\n",
+    "\f": "\\f",
+    "\r": "\\r",
+}
+
+
+def _string(s: str) -> str:
+    """A TOML basic string: quotes, backslashes and control characters (DEL included) escaped,
+    everything else written as is."""
+    out = []
+    for c in s:
+        if c in _ESCAPES:
+            out.append(_ESCAPES[c])
+        elif ord(c) < 0x20 or ord(c) == 0x7F:
+            out.append(f"\\u{ord(c):04x}")
+        else:
+            out.append(c)
+    return '"' + "".join(out) + '"'
+
+
 def _key(k: str) -> str:
-    bare = k.replace("_", "").replace("-", "").isalnum() and k.isascii()
-    return k if bare else json.dumps(k)
+    bare = bool(k) and k.replace("_", "").replace("-", "").isalnum() and k.isascii()
+    return k if bare else _string(k)
 
 
 def _is_table_array(v: Any) -> bool:
