@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import gc
-import hashlib
 import importlib.metadata
 import importlib.util
 import json
@@ -168,12 +167,13 @@ def package_dir() -> Path | None:
 
 
 def source_digest(folder: Path) -> str:
-    """SHA-1 (16 hex digits) of every ``.py`` file under ``folder``, in path order."""
-    digest = hashlib.sha1()
-    for path in sorted(folder.rglob("*.py")):
-        digest.update(str(path.relative_to(folder)).encode())
-        digest.update(path.read_bytes())
-    return digest.hexdigest()[:16]
+    """The package's own source digest (``quadfield._jit_cache.source_digest``), read from its
+    file so that this process does not import quadfield (nor numba)."""
+    spec = importlib.util.spec_from_file_location("_quadfield_jit_cache", folder / "_jit_cache.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return str(module.source_digest(folder))
 
 
 def warm_cache_dir(digest: str) -> Path:

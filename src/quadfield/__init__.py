@@ -9,11 +9,14 @@ The public API::
     quadfield.plot_xy(result)
 """
 
-from quadfield import _jit_cache  # noqa: F401  (before any kernel is defined)
-from quadfield.errors import InputError
-from quadfield.scenario import Scenario, builtin_names, load_scenario, scenario_to_toml
-from quadfield.sim import Result, read_csv, simulate
-from quadfield.vehicles import VehicleParams, load_preset
+from quadfield import _jit_cache
+
+_jit_cache.configure()  # before any kernel is defined
+
+from quadfield.errors import InputError  # noqa: E402
+from quadfield.scenario import Scenario, builtin_names, load_scenario, scenario_to_toml  # noqa: E402
+from quadfield.sim import Result, read_csv, simulate  # noqa: E402
+from quadfield.vehicles import VehicleParams, load_preset  # noqa: E402
 
 __version__ = "0.1.0"
 

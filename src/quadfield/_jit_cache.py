@@ -32,6 +32,3 @@ def configure() -> str | None:
     folder = base / "quadfield" / f"numba-{source_digest(Path(__file__).parent)}"
     numba.config.CACHE_DIR = str(folder)  # type: ignore[attr-defined]
     return str(folder)
-
-
-configure()

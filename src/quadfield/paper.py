@@ -22,6 +22,8 @@ from quadfield.sim.simulate import simulate
 GAIN_SETS = {"table": "", "figures": "-figures"}
 """Gain sets: the report's table (the text) and the one that drew its plots (SPEC §5)."""
 K_A_STUDY = (1.0, 2.0, 3.0, 4.0)
+VIOLENT_SPEED_MPS = 20.0
+"""Runs faster than this (m/s) get a note in report.md."""
 
 # Values read off the report's figures (SPEC §5), for the comparison table.
 REPORT_FIGURE_VALUES = {
@@ -184,12 +186,19 @@ def _claims(runs: PaperRuns) -> list[str]:
     return lines
 
 
-def _figure_comparison(runs: PaperRuns) -> list[str]:
-    res = runs.results[("report-sim1-figures", "model")]
+def _dip(res: Result) -> tuple[float, float]:
+    """(x, y) (m) of the lowest y while 3.5 m < x < 4.5 m: the dip of the report's fig. 6."""
     band = (res.x > 3.5) & (res.x < 4.5)
+    if not band.any():
+        return float("nan"), float("nan")
     i = int(np.argmin(np.where(band, res.y, np.inf)))
-    ours = {
-        "fig. 6 dip of y near x = 4 (m)": float(res.y[i]),
+    return float(res.x[i]), float(res.y[i])
+
+
+def figure_values(res: Result) -> dict[str, float]:
+    """The quantities of ``REPORT_FIGURE_VALUES`` measured on a Sim 1 run (m, rad)."""
+    return {
+        "fig. 6 dip of y near x = 4 (m)": _dip(res)[1],
         "fig. 11 x at 10 s (m)": value_at(res, "x", 10.0),
         "fig. 11 y at 10 s (m)": value_at(res, "y", 10.0),
         "fig. 11 min z (m)": float(res.z.min()),
@@ -197,24 +206,18 @@ def _figure_comparison(runs: PaperRuns) -> list[str]:
         "fig. 11 psi at 10 s (rad)": value_at(res, "psi", 10.0),
         "fig. 11 psi at 20 s (rad)": value_at(res, "psi", 20.0),
     }
+
+
+def _figure_comparison(runs: PaperRuns) -> list[str]:
+    res = runs.results[("report-sim1-figures", "model")]
+    ours = figure_values(res)
+    ours_table = figure_values(runs.results[("report-sim1", "model")])
     lines = ["| quantity | report's figure | `figures` gains | table gains |", "|---|---|---|---|"]
-    table = runs.results[("report-sim1", "model")]
-    band_t = (table.x > 3.5) & (table.x < 4.5)
-    j = int(np.argmin(np.where(band_t, table.y, np.inf))) if band_t.any() else 0
-    ours_table = {
-        "fig. 6 dip of y near x = 4 (m)": float(table.y[j]) if band_t.any() else float("nan"),
-        "fig. 11 x at 10 s (m)": value_at(table, "x", 10.0),
-        "fig. 11 y at 10 s (m)": value_at(table, "y", 10.0),
-        "fig. 11 min z (m)": float(table.z.min()),
-        "fig. 11 psi at 5 s (rad)": value_at(table, "psi", 5.0),
-        "fig. 11 psi at 10 s (rad)": value_at(table, "psi", 10.0),
-        "fig. 11 psi at 20 s (rad)": value_at(table, "psi", 20.0),
-    }
     for key, ref in REPORT_FIGURE_VALUES.items():
         lines.append(f"| {key} | {ref:g} | {ours[key]:.3f} | {ours_table[key]:.3f} |")
     lines.append("")
     lines.append(
-        f"The dip of the `figures` run is at x = {res.x[i]:.2f} m. Still unexplained (SPEC §5): "
+        f"The dip of the `figures` run is at x = {_dip(res)[0]:.2f} m. Still unexplained (SPEC §5): "
         "the report's y(t) lags (≈ 4.5 m at 10 s) and its z dips to ≈ 6.88 m, while eq. (4) "
         "from a hover start under exact feedback linearization keeps z at 7 m in Sim 1 (the "
         "cylinder is vertical, so nothing pushes z). The authors' Simulink plant was not exactly "
@@ -263,6 +266,21 @@ def report_markdown(runs: PaperRuns) -> str:
         "Negative rotor forces (`min_rotor_force_N` < 0) are expected with the `report` vehicle: "
         "eq. (4) applies d/Iz·U4 with d = 4.5e-7, so the yaw channel asks for |U4| of order 1e6 N "
         "(erratum E2). They are flagged, not clipped, so the runs follow the report's equations.",
+    ]
+    for (name, plant), res in runs.results.items():
+        m = res.metrics
+        if plant != "model" or m["max_speed_mps"] <= VIOLENT_SPEED_MPS:
+            continue
+        kick = res.scenario.gains.k_r / max(m["min_clearance_m"], 1e-9) ** 3
+        lines += [
+            "",
+            f"**{name}** reaches {m['max_speed_mps']:.3g} m/s after passing {m['min_clearance_m']:.3g} m "
+            "from an inflated obstacle: Khatib's repulsion grows like 1/ρ³ and is used as the desired "
+            f"snap, so a close pass gives a huge snap impulse (k_r/ρ³ ≈ {kick:.2g} m/s⁴ here) that "
+            "flings the vehicle away before the attraction brings it back. This is the field law as "
+            "printed; model and chain drift apart more on such a run (below).",
+        ]
+    lines += [
         "",
         "## Model vs chain (integration error only)",
         "",
