@@ -90,12 +90,16 @@ def _damping(outputs: np.ndarray, i: int, gains: FieldGains) -> float:
 
 @njit(cache=True, error_model="numpy", inline="always")
 def field_command(
-    outputs: np.ndarray, goal: np.ndarray, kinds: np.ndarray, data: np.ndarray, gains: FieldGains
+    outputs: np.ndarray,
+    goal: np.ndarray | tuple,
+    kinds: np.ndarray,
+    data: np.ndarray,
+    gains: FieldGains,
 ) -> tuple:
     """Eqs. (32)–(33): desired snap (v1, v2, v3) (m/s^4), yaw acceleration v4 (rad/s^2), rho (m).
 
     ``outputs`` (4, 4): rows x, y, z, psi; columns derivative order 0..3 (see
-    ``output_derivatives``). ``goal`` (4,): x, y, z (m), psi (rad).
+    ``output_derivatives``). ``goal`` (4,) array or 4-tuple: x, y, z (m), psi (rad).
     """
     fx, fy, fz, rho = repulsion(outputs[0, 0], outputs[1, 0], outputs[2, 0], kinds, data, gains)
     v1 = -gains.k_a * (outputs[0, 0] - goal[0]) + fx - _damping(outputs, 0, gains)

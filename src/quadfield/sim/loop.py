@@ -374,7 +374,7 @@ def run_loop(
     plant, guidance, x0, cfg, vp, gains, goal, kinds, data, ref, gains_c, rows, metrics
 ) -> tuple:
     """Integrate the closed loop of the ``plant`` and ``guidance`` stages (marker records) from
-    ``x0`` (14,) for ``cfg.n_steps`` RK4 steps.
+    ``x0`` (14,) for ``cfg.n_steps`` RK4 steps; ``goal`` is a 4-tuple (x, y, z (m), psi (rad)).
 
     Fills ``rows`` (n_out, N_COLUMNS) with one row per output step and ``metrics``
     (N_METRICS,) with the in-loop accumulators. Returns (rows written, status code, end time s).

@@ -42,7 +42,7 @@ def simulate(scenario: Scenario, plant: str = "model") -> Result:
         cfg,
         vp,
         field_gains(scenario),
-        goal,
+        (goal[0], goal[1], goal[2], goal[3]),  # a tuple: a value, no reference counting per stage
         kinds,
         data,
         ref,
