@@ -77,7 +77,9 @@ def run(
     """Run one scenario: writes metrics.json, trajectory.csv and figures into --out."""
     from quadfield.scenario.loader import load_scenario
     from quadfield.sim.simulate import simulate
+    from quadfield.viz.background import FigureWorker
 
+    worker = FigureWorker() if figures else None  # imports matplotlib while we simulate
     try:
         if plant not in PLANTS:
             raise InputError(
@@ -86,15 +88,15 @@ def run(
         sc = load_scenario(scenario, set_ or [])
         _prepare_out(out)
     except InputError as exc:
+        if worker:
+            worker.close()
         _fail(exc)
     result = simulate(sc, plant)
+    if worker:
+        worker.start_drawing(result, out)
     written = [result.write_metrics(out / "metrics.json"), result.to_csv(out / "trajectory.csv")]
-    if figures:
-        from quadfield.viz.figures import plot_outputs, plot_xy, plot_xz_yz, save
-
-        written.append(save(plot_xy(result), out / "xy.png"))
-        written.append(save(plot_xz_yz(result), out / "xz_yz.png"))
-        written.append(save(plot_outputs(result), out / "outputs.png"))
+    if worker:
+        written += worker.finish()
     _print_metrics(result.metrics, f"{sc.name} ({plant})")
     for path in written:
         _say(f"wrote {path}")

@@ -166,3 +166,17 @@ def save(fig: Figure, path: str | Path, dpi: int = 110) -> Path:
     fig.savefig(tmp, dpi=dpi)
     tmp.replace(path)
     return path
+
+
+RUN_FIGURES = ("xy.png", "xz_yz.png", "outputs.png")
+"""The figures ``quadfield run`` writes."""
+
+
+def draw_run_figures(result: Result, out: str | Path) -> list[Path]:
+    """Write the figures of one run into the folder ``out``: xy, xz/yz and outputs (PNG)."""
+    out = Path(out)
+    return [
+        save(plot_xy(result), out / "xy.png"),
+        save(plot_xz_yz(result), out / "xz_yz.png"),
+        save(plot_outputs(result), out / "outputs.png"),
+    ]

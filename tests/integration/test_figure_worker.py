@@ -1,0 +1,52 @@
+"""The forked figure worker of `quadfield run` draws exactly what the main process would."""
+
+import hashlib
+
+import pytest
+
+import quadfield
+from quadfield.viz import background
+from quadfield.viz.figures import RUN_FIGURES, draw_run_figures
+
+
+@pytest.fixture(scope="module")
+def result():
+    return quadfield.simulate(quadfield.load_scenario("report-sim2", ["duration_s=3"]))
+
+
+def digests(folder):
+    return {name: hashlib.sha256((folder / name).read_bytes()).hexdigest() for name in RUN_FIGURES}
+
+
+def test_worker_draws_the_same_files_as_the_main_process(result, tmp_path):
+    draw_run_figures(result, tmp_path / "here")
+    worker = background.FigureWorker()
+    worker.start_drawing(result, tmp_path / "there")
+    paths = worker.finish()
+    assert sorted(p.name for p in paths) == sorted(RUN_FIGURES)
+    assert digests(tmp_path / "there") == digests(tmp_path / "here")
+
+
+def test_without_fork_the_main_process_draws(result, tmp_path, monkeypatch):
+    monkeypatch.setattr(background.sys, "platform", "win32")
+    worker = background.FigureWorker()
+    assert worker._proc is None
+    worker.start_drawing(result, tmp_path)
+    assert sorted(p.name for p in worker.finish()) == sorted(RUN_FIGURES)
+
+
+def test_close_stops_an_idle_worker():
+    worker = background.FigureWorker()
+    proc = worker._proc
+    worker.close()
+    if proc is not None:
+        assert not proc.is_alive()
+
+
+def test_a_failure_in_the_worker_is_raised(result, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    worker = background.FigureWorker()
+    worker.start_drawing(result, blocker / "sub")  # cannot make a folder under a file
+    with pytest.raises((RuntimeError, OSError)):
+        worker.finish()
