@@ -36,4 +36,5 @@ bench: setup
 
 clean:
 	rm -rf out .pytest_cache .ruff_cache .mypy_cache
-	find src -name '*.nbi' -delete -o -name '*.nbc' -delete
+	find src -name "*.nbi" -delete -o -name "*.nbc" -delete
+	rm -rf "$${XDG_CACHE_HOME:-$$HOME/.cache}/quadfield"

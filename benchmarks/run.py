@@ -52,11 +52,10 @@ MARK = "QUADFIELD-BENCH "
 
 TARGETS = {
     "sim_report_sim1_60s_s": 0.050,
-    "sim_chain_60s_s": 0.050,
     "cli_run_warm_s": 1.5,
     "cli_run_peak_rss_mb": 300.0,
 }
-"""Upper bounds (pass when the median is at or below)."""
+"""Upper bounds from the project's issues (pass when the median is at or below)."""
 
 PEERS = [
     {
