@@ -180,6 +180,101 @@ def show(
     sys.stdout.write(scenario_to_toml(sc))
 
 
+@app.command()
+def world(
+    name: Annotated[
+        str | None,
+        typer.Argument(help="A generator (omit to list them) or a RotorPy JSON world file."),
+    ] = None,
+    seed: Annotated[int, typer.Option(help="Seed of the generator.")] = 0,
+    param: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--param",
+            help="A generator parameter: --param density_per_m2=0.2.",
+            metavar="KEY=VALUE",
+        ),
+    ] = None,
+    start: Annotated[str | None, typer.Option(help="Start position '[x, y, z]' (m).")] = None,
+    goal: Annotated[str | None, typer.Option(help="Goal position '[x, y, z]' (m).")] = None,
+    duration: Annotated[float, typer.Option(help="duration_s of the scenario (s).")] = 60.0,
+) -> None:
+    """Print a generated world (or an imported RotorPy world) as a scenario TOML that `run` accepts."""
+    from quadfield.scenario import toml_writer
+    from quadfield.scenario.loader import load_scenario, parse_value
+    from quadfield.world import generators
+
+    if name is None:
+        table = Table(show_header=True, header_style="bold")
+        table.add_column("generator")
+        table.add_column("what it builds")
+        for key, fn in sorted(generators.GENERATORS.items()):
+            table.add_row(key, Text((fn.__doc__ or "").strip().splitlines()[0]))
+        console.print(table)
+        return
+    try:
+        overrides = {}
+        for item in param or []:
+            key, sep, text = item.partition("=")
+            if not sep:
+                raise InputError("--param", None, f"'{item}' is not key=value")
+            overrides[key.strip()] = parse_value(text.strip())
+        if name.endswith(".json"):
+            data = _rotorpy_scenario(Path(name), start, goal, duration)
+        else:
+            data = generators.world_to_scenario_dict(
+                generators.generate(name, seed, **overrides), duration_s=duration
+            )
+            for key, text in (("start", start), ("goal", goal)):
+                if text is not None:
+                    data[key]["position_m"] = _vector(text, f"--{key}")
+        text = toml_writer.dumps(data)
+        # what is printed must load: check it as `run` would
+        import tempfile
+
+        with tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False) as f:
+            f.write(text)
+        try:
+            load_scenario(f.name)
+        finally:
+            Path(f.name).unlink(missing_ok=True)
+    except InputError as exc:
+        _fail(exc)
+    except ValueError as exc:
+        _fail(InputError(f"world '{name}'", None, str(exc)))
+    sys.stdout.write(text)
+
+
+def _vector(text: str, where: str) -> list[float]:
+    from quadfield.scenario.loader import parse_value
+
+    value = parse_value(text)
+    if not (
+        isinstance(value, list)
+        and len(value) == 3
+        and all(isinstance(v, int | float) for v in value)
+    ):
+        raise InputError(where, None, f"'{text}' is not a position [x, y, z] in m")
+    return [float(v) for v in value]
+
+
+def _rotorpy_scenario(path: Path, start: str | None, goal: str | None, duration: float) -> dict:
+    from quadfield.world.rotorpy import load_rotorpy_world
+
+    if start is None or goal is None:
+        raise InputError(
+            str(path), None, "a RotorPy world has no start or goal: give --start and --goal"
+        )
+    return {
+        "name": path.stem,
+        "description": f"RotorPy world {path.name}",
+        "duration_s": duration,
+        "start": {"position_m": _vector(start, "--start")},
+        "goal": {"position_m": _vector(goal, "--goal")},
+        "obstacles": load_rotorpy_world(path),
+    }
+
+
 def main() -> None:
     """Entry point of the ``quadfield`` command."""
     app()

@@ -14,13 +14,22 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from quadfield.navigation.potential import FieldGains, field_command, khatib_magnitude, repulsion
-from quadfield.world.obstacles import (
-    ROW,
+from quadfield.world.shapes import (
     SPHERE,
-    VERTICAL_CYLINDER,
-    nearest_obstacle,
-    signed_distance,
+    distance_to,
+    nearest,
+    row_for_cylinder,
+    row_for_sphere,
 )
+
+VERTICAL_CYLINDER = -1
+"""Tag of an infinite vertical cylinder in these tests: values (x, y, unused, radius)."""
+
+
+def signed_distance(kind, values, px, py, pz):
+    kinds, data = world((kind, values))
+    return distance_to(kinds, data, 0, px, py, pz)
+
 
 GAINS = FieldGains(
     k_a=3.0, k_r=5.0, k_y=3.0, k_vel=40.0, k_acc=20.0, k_jerk=10.0, k_psi=8.0,
@@ -29,10 +38,17 @@ GAINS = FieldGains(
 
 
 def world(*obstacles):
-    kinds = np.array([k for k, _ in obstacles], dtype=np.int64)
-    data = np.zeros((len(obstacles), ROW))
-    for i, (_, values) in enumerate(obstacles):
-        data[i, : len(values)] = values
+    """The world arrays of (tag, values) obstacles, built with the shape builders."""
+    rows = []
+    for kind, v in obstacles:
+        if kind == SPHERE:
+            rows.append(row_for_sphere(np.array(v[:3]), v[3]))
+        else:
+            rows.append(
+                row_for_cylinder(np.array([v[0], v[1], 0.0]), np.array([0.0, 0.0, 1.0]), v[3])
+            )
+    kinds = np.array([k for k, _ in rows], dtype=np.int64)
+    data = np.array([r for _, r in rows]).reshape(len(rows), -1) if rows else np.zeros((0, 16))
     return kinds, data
 
 
@@ -137,9 +153,7 @@ def test_field_command_is_eq_32_33():
     kind=st.sampled_from([SPHERE, VERTICAL_CYLINDER]),
 )
 def test_distance_matches_brute_force_surface_sampling(p, centre, radius, kind):
-    row = np.zeros(ROW)
-    row[:3] = centre
-    row[3] = radius
+    row = (*centre, radius)
     d, nx, ny, nz = signed_distance(kind, row, *p)
     # brute force: nearest of many surface points
     u = np.linspace(0, 2 * np.pi, 721)
@@ -159,14 +173,14 @@ def test_distance_matches_brute_force_surface_sampling(p, centre, radius, kind):
     assert math.isclose(math.sqrt(nx * nx + ny * ny + nz * nz), 1.0, rel_tol=1e-12)
     # the gradient points from the closest surface point to p: stepping along it adds distance
     step = 1e-3
-    d2 = signed_distance(kind, row, p[0] + step * nx, p[1] + step * ny, p[2] + step * nz)[0]
+    d2 = signed_distance(kind, row, p[0] + step * nx, p[1] + step * ny, p[2] + step * nz)[0]  # noqa: E501
     if abs(d) > 1e-6 and (kind == SPHERE or math.hypot(p[0] - centre[0], p[1] - centre[1]) > 1e-6):
         assert d2 == pytest.approx(d + step, abs=1e-9)
 
 
 def test_nearest_obstacle_is_a_min_not_an_argmin():
     kinds, data = world(*OBSTACLES)
-    i, d, *_ = nearest_obstacle(kinds, data, 6.0, 2.0, 8.0)
+    i, d, *_ = nearest(kinds, data, 6.0, 2.0, 8.0)
     assert i == 1 and d == pytest.approx(math.sqrt(8.0) - 1.0)
-    i, d, *_ = nearest_obstacle(kinds, data, 3.0, 7.5, 8.0)
+    i, d, *_ = nearest(kinds, data, 3.0, 7.5, 8.0)
     assert i == 0 and d == pytest.approx(1.5)

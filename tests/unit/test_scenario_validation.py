@@ -198,10 +198,10 @@ CASES = [
     ("negative dt", {"dt_s": -0.001}, BASE_SIM1, "dt_s", ["greater than 0"]),
     (
         "unknown obstacle type",
-        {"obstacles.0.type": "box"},
+        {"obstacles.0.type": "cone"},
         BASE_SIM1,
         ("obstacles.0", "obstacles.0.type"),
-        ["box", "type"],
+        ["cone", "type"],
     ),
     (
         "obstacle without type",
@@ -211,8 +211,8 @@ CASES = [
         ["type"],
     ),
     (
-        "cylinder with a 3-D centre",
-        {"obstacles.0.center_m": [3.0, 5.0, 1.0]},
+        "cylinder with a 4-D centre",
+        {"obstacles.0.center_m": [3.0, 5.0, 1.0, 2.0]},
         BASE_SIM1,
         "obstacles.0.center_m",
         [],

@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 
 from quadfield.model.frames import wrap_angle
-from quadfield.world.obstacles import distance_to
+from quadfield.world.shapes import distance_to
 
 
 class FieldGains(NamedTuple):
@@ -102,11 +102,26 @@ def field_command(
     ``output_derivatives``). ``goal`` (4,) array or 4-tuple: x, y, z (m), psi (rad).
     """
     fx, fy, fz, rho = repulsion(outputs[0, 0], outputs[1, 0], outputs[2, 0], kinds, data, gains)
+    v1, v2, v3, v4 = field_command_from(outputs, goal, gains, fx, fy, fz)
+    return v1, v2, v3, v4, rho
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def field_command_from(
+    outputs: np.ndarray,
+    goal: np.ndarray | tuple,
+    gains: FieldGains,
+    fx: float,
+    fy: float,
+    fz: float,
+) -> tuple:
+    """Eqs. (32)–(33) with a given repulsion (fx, fy, fz) (m/s^4), e.g. from a laser scan:
+    desired snap (v1, v2, v3) (m/s^4) and yaw acceleration v4 (rad/s^2)."""
     v1 = -gains.k_a * (outputs[0, 0] - goal[0]) + fx - _damping(outputs, 0, gains)
     v2 = -gains.k_a * (outputs[1, 0] - goal[1]) + fy - _damping(outputs, 1, gains)
     v3 = -gains.k_a * (outputs[2, 0] - goal[2]) + fz - _damping(outputs, 2, gains)
     v4 = -gains.k_y * wrap_angle(outputs[3, 0] - goal[3]) - gains.k_psi * outputs[3, 1]
-    return v1, v2, v3, v4, rho
+    return v1, v2, v3, v4
 
 
 def closed_loop_polynomials(gains: FieldGains) -> tuple[np.ndarray, np.ndarray]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import math
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -17,7 +18,7 @@ from quadfield.navigation.potential import FieldGains, closed_loop_polynomials
 from quadfield.scenario import toml_writer
 from quadfield.scenario.schema import Scenario, steps_ratio
 from quadfield.vehicles.params import VehicleParams, check_params, load_preset
-from quadfield.world.obstacles import signed_distance
+from quadfield.world.obstacles import describe, distance_to, world_arrays
 
 MAX_DT_S = 0.01
 """Largest integration step accepted (s): the controller runs at every RK4 stage."""
@@ -120,7 +121,30 @@ def apply_override(raw: dict[str, Any], assignment: str, where: str) -> None:
             raise InputError(where, key, f"--set: '{'.'.join(parts[:i])}' is not a table")
 
 
-_UNION_TAGS = ("sphere", "cylinder", "hold", "line", "circle", "waypoints")
+_UNION_TAGS = (
+    "sphere",
+    "cylinder",
+    "box",
+    "halfspace",
+    "capsule",
+    "hold",
+    "line",
+    "circle",
+    "waypoints",
+)
+
+AUTHORS_LASER = {
+    "pattern": "block",
+    "horizontal_rays": 45,
+    "vertical_rays": 90,
+    "horizontal_fov_rad": 2 * math.pi,
+    "vertical_fov_rad": math.pi,
+    "min_range_m": 1.0,
+    "max_range_m": 4.0,
+    "rate_hz": 10.0,
+    "noise_std_m": 0.005,
+}
+"""The report authors' Gazebo laser (SPEC §6): 45 x 90 rays over 2 pi x pi, 1-4 m, 10 Hz."""
 
 
 def _validation_message(exc: ValidationError) -> tuple[str, str]:
@@ -314,12 +338,17 @@ def check_scenario(scenario: Scenario, where: str) -> None:
             build_reference(scenario.tracking.reference)
         except ValueError as exc:
             raise InputError(where, "tracking.reference", str(exc)) from None
+    _check_laser(scenario, where)
+    try:
+        kinds, data = world_arrays(scenario.obstacles)
+    except ValueError as exc:
+        index = str(exc).split(":")[0].split()[-1]
+        raise InputError(where, f"obstacles.{index}", str(exc).split(": ", 1)[1]) from None
     radius = scenario.navigation.radius_m
     for label, pose in (("start", scenario.start), ("goal", scenario.goal)):
         for i, obs in enumerate(scenario.obstacles):
-            kinds, data = obstacle_arrays([obs])
-            d = signed_distance(kinds[0], data[0], *pose.position_m)[0]
-            what = f"obstacle {i} ({obs.type} at {list(obs.center_m)}, radius {obs.radius_m} m)"
+            d = getattr(distance_to, "py_func", distance_to)(kinds, data, i, *pose.position_m)[0]
+            what = f"obstacle {i} ({describe(obs)})"
             if d <= 0:
                 raise InputError(where, f"{label}.position_m", f"lies inside {what}")
             if label == "start" and d <= radius:
@@ -330,21 +359,40 @@ def check_scenario(scenario: Scenario, where: str) -> None:
                 )
 
 
+def _check_laser(scenario: Scenario, where: str) -> None:
+    """The scanner settings must be possible (only checked when the laser is used)."""
+    if scenario.sensing != "laser":
+        return
+    las = scenario.laser
+    if scenario.guidance == "tracking":
+        raise InputError(
+            where,
+            "sensing",
+            "laser sensing feeds the potential field; tracking guidance does not use it",
+        )
+    if not las.min_range_m < las.max_range_m:
+        raise InputError(
+            where,
+            "laser.min_range_m",
+            f"{las.min_range_m} m must be below max_range_m = {las.max_range_m} m",
+        )
+    if las.rate_hz * scenario.dt_s > 1.0 + 1e-9:
+        raise InputError(
+            where,
+            "laser.rate_hz",
+            f"{las.rate_hz} Hz is faster than the integration step allows (at most {1 / scenario.dt_s:g} Hz)",
+        )
+    if las.pattern == "ring" and las.vertical_rays != 1:
+        raise InputError(
+            where, "laser.vertical_rays", 'a ring scan has one vertical ray; use pattern = "block"'
+        )
+    if las.horizontal_rays * (las.vertical_rays if las.pattern == "block" else 1) > 1_000_000:
+        raise InputError(where, "laser.horizontal_rays", "more than 1e6 rays per scan")
+
+
 def obstacle_arrays(obstacles: list[Any]) -> tuple[np.ndarray, np.ndarray]:
     """Scenario obstacles as the loop's ``(kinds, data)`` arrays (see ``world.obstacles``)."""
-    from quadfield.world.obstacles import ROW, SPHERE, VERTICAL_CYLINDER
-
-    kinds = np.zeros(len(obstacles), dtype=np.int64)
-    data = np.zeros((len(obstacles), ROW))
-    for i, obs in enumerate(obstacles):
-        if obs.type == "sphere":
-            kinds[i] = SPHERE
-            data[i, :3] = obs.center_m
-        else:
-            kinds[i] = VERTICAL_CYLINDER
-            data[i, :2] = obs.center_m
-        data[i, 3] = obs.radius_m
-    return kinds, data
+    return world_arrays(obstacles)
 
 
 def load_scenario(
@@ -358,6 +406,9 @@ def load_scenario(
     raw = copy.deepcopy(raw)
     for assignment in overrides:
         apply_override(raw, assignment, where)
+    laser = raw.get("laser")
+    if isinstance(laser, dict) and laser.get("preset") == "authors":
+        raw["laser"] = {**AUTHORS_LASER, **laser}
     try:
         scenario = Scenario.model_validate(raw)
     except ValidationError as exc:

@@ -80,14 +80,69 @@ class Sphere(Strict):
 
 
 class Cylinder(Strict):
-    """An infinite vertical cylinder obstacle, axis through (x, y)."""
+    """A cylinder: infinite and vertical through (x, y) by default; give ``center_m`` in 3D,
+    an ``axis`` and a ``length_m`` for a finite (capped) one along any axis."""
 
     type: Literal["cylinder"]
-    center_m: Vec2
+    center_m: Vec2 | Vec3
+    radius_m: Positive
+    axis: Vec3 = (0.0, 0.0, 1.0)
+    length_m: Positive | None = None
+
+
+class Box(Strict):
+    """An oriented box: full sizes along its own axes, turned by yaw or by roll-pitch-yaw."""
+
+    type: Literal["box"]
+    center_m: Vec3
+    size_m: tuple[Positive, Positive, Positive]
+    yaw_rad: Num = 0.0
+    rotation_rpy_rad: Vec3 | None = None
+
+
+class HalfSpace(Strict):
+    """A half-space (wall, floor, ceiling): the solid lies opposite the normal."""
+
+    type: Literal["halfspace"]
+    point_m: Vec3
+    normal: Vec3
+
+
+class Capsule(Strict):
+    """A capsule: the points within ``radius_m`` of the segment from ``a_m`` to ``b_m``."""
+
+    type: Literal["capsule"]
+    a_m: Vec3
+    b_m: Vec3
     radius_m: Positive
 
 
-Obstacle = Annotated[Sphere | Cylinder, Field(discriminator="type")]
+Obstacle = Annotated[Sphere | Cylinder | Box | HalfSpace | Capsule, Field(discriminator="type")]
+
+
+class Laser(Strict):
+    """The body-mounted laser scanner (used when ``sensing = "laser"``).
+
+    ``preset = "authors"`` starts from the report authors' Gazebo sensor (SPEC §6): a block of
+    45 x 90 rays over 2 pi x pi, range 1-4 m, 10 Hz, noise 0.005 m; any key given overrides it.
+    """
+
+    preset: Literal["none", "authors"] = "none"
+    pattern: Literal["ring", "block"] = "ring"
+    horizontal_rays: Annotated[int, Field(ge=1, le=100_000, strict=True)] = 360
+    vertical_rays: Annotated[int, Field(ge=1, le=10_000, strict=True)] = 1
+    horizontal_fov_rad: Annotated[float, Field(gt=0, le=6.283185307179586 + 1e-12, strict=True)] = (
+        6.283185307179586
+    )
+    vertical_fov_rad: Annotated[float, Field(ge=0, le=3.141592653589793 + 1e-12, strict=True)] = 0.0
+    min_range_m: NonNegative = 0.1
+    max_range_m: Positive = 10.0
+    noise_std_m: NonNegative = 0.0
+    dropout_probability: Annotated[float, Field(ge=0, lt=1, strict=True)] = 0.0
+    rate_hz: Positive = 10.0
+    seed: Annotated[int, Field(ge=0, lt=2**32, strict=True)] = 0
+    below_min_range: Literal["ignore", "contact"] = "ignore"
+    keep_scans: Annotated[int, Field(ge=0, le=100_000, strict=True)] = 200
 
 
 class Tolerances(Strict):
@@ -171,7 +226,7 @@ class Scenario(Strict):
     duration_s: Positive = 60.0
     dt_s: Positive = 1e-3
     output_dt_s: Positive = 1e-2
-    sensing: Literal["exact"] = "exact"
+    sensing: Literal["exact", "laser"] = "exact"
     guidance: Literal["field", "tracking"] = "field"
     vehicle: Vehicle = Vehicle()
     start: Pose
@@ -179,6 +234,7 @@ class Scenario(Strict):
     gains: Gains = Gains()
     navigation: Navigation = Navigation()
     obstacles: list[Obstacle] = []
+    laser: Laser = Laser()
     tracking: Tracking | None = None
     tolerances: Tolerances = Tolerances()
     limits: Limits = Limits()

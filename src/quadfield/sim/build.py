@@ -10,9 +10,16 @@ from quadfield.control import references as refs
 from quadfield.control.linear import coefficients_from_poles
 from quadfield.model import state as S
 from quadfield.scenario.schema import Scenario, steps_ratio
+from quadfield.sensors.laser import (
+    BELOW_MIN_CONTACT,
+    BELOW_MIN_IGNORE,
+    LaserParams,
+    ray_directions_B,
+)
 from quadfield.sim.loop import (
     ChainPlant,
     FieldGuidance,
+    LaserFieldGuidance,
     LoopConfig,
     ModelPlant,
     TrackingGuidance,
@@ -70,11 +77,47 @@ def tracking_arrays(scenario: Scenario) -> tuple[refs.Reference, np.ndarray]:
 
 def stages(
     scenario: Scenario, plant: str
-) -> tuple[ModelPlant | ChainPlant, FieldGuidance | TrackingGuidance]:
+) -> tuple[ModelPlant | ChainPlant, FieldGuidance | TrackingGuidance | LaserFieldGuidance]:
     """The plant and guidance stages the loop is assembled from (it compiles once per pair);
     their states are 14 entries, shape (14,), in SI units."""
-    guidance = TrackingGuidance() if scenario.guidance == "tracking" else FieldGuidance()
+    guidance: FieldGuidance | TrackingGuidance | LaserFieldGuidance
+    if scenario.guidance == "tracking":
+        guidance = TrackingGuidance()
+    elif scenario.sensing == "laser":
+        guidance = LaserFieldGuidance()
+    else:
+        guidance = FieldGuidance()
     return PLANTS[plant], guidance
+
+
+def laser_arrays(scenario: Scenario) -> tuple[np.ndarray, LaserParams, np.ndarray]:
+    """The scanner for the loop: ray directions in the body frame (n_rays, 3), its LaserParams
+    and an empty scan log (kept scans, 7 + n_rays) with rows [t (s), x, y, z (m), phi, theta,
+    psi (rad), ranges (m)...]. With exact sensing: one dummy ray and an empty log."""
+    las = scenario.laser
+    exact = scenario.sensing != "laser"
+    scan_every = 1 if exact else max(1, round(1.0 / (las.rate_hz * scenario.dt_s)))
+    n_scans = scenario.duration_s / (scan_every * scenario.dt_s) + 1
+    keep_every = max(1, int(np.ceil(n_scans / las.keep_scans))) if las.keep_scans else 1
+    params = LaserParams(
+        min_range_m=las.min_range_m,
+        max_range_m=las.max_range_m,
+        noise_std_m=las.noise_std_m,
+        dropout_probability=las.dropout_probability,
+        below_min=BELOW_MIN_CONTACT if las.below_min_range == "contact" else BELOW_MIN_IGNORE,
+        scan_every=scan_every,
+        keep_every=keep_every,
+        dt_s=scenario.dt_s,
+        seed=las.seed,
+    )
+    if exact:
+        return np.zeros((1, 3)), params, np.zeros((0, 8))
+    vertical = 1 if las.pattern == "ring" else las.vertical_rays
+    dirs = ray_directions_B(
+        las.horizontal_rays, vertical, las.horizontal_fov_rad, las.vertical_fov_rad
+    )
+    kept = min(las.keep_scans, int(np.ceil(n_scans / keep_every)))
+    return dirs, params, np.full((kept, 7 + dirs.shape[0]), np.nan)
 
 
 def loop_config(scenario: Scenario) -> LoopConfig:

@@ -29,15 +29,17 @@ from quadfield.model.allocation import forces_from_inputs
 from quadfield.model.dynamics import plant_derivative_trig
 from quadfield.model.flatness import extended_state_from_flat
 from quadfield.model.frames import attitude_trig, wrap_angle
-from quadfield.navigation.potential import field_command
+from quadfield.navigation.potential import field_command, field_command_from, khatib_magnitude
+from quadfield.sensors.laser import nearest_return, scan, seed_random
 from quadfield.sim import signals as G
 from quadfield.sim.integrators import rk4_combine, rk4_stage_offset, rk4_stage_state
-from quadfield.world.obstacles import nearest_obstacle
+from quadfield.world.shapes import nearest
 
 PLANT_MODEL = 0
 PLANT_CHAIN = 1
 GUIDANCE_FIELD = 0
 GUIDANCE_TRACKING = 1
+GUIDANCE_LASER_FIELD = 2
 
 STATUS_COMPLETED = 0
 STATUS_COLLIDED = 1
@@ -118,18 +120,44 @@ class TrackingGuidance(NamedTuple):
     code: int = GUIDANCE_TRACKING
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def field_guidance(t, outs, goal, kinds, data, gains, ref, gains_c, refbuf) -> tuple:
-    """Potential-field guidance, eqs. (32)–(33): (v1, v2, v3 (m/s^4), v4 (rad/s^2), rho (m))."""
-    return field_command(outs, goal, kinds, data, gains)
+class LaserFieldGuidance(NamedTuple):
+    """Marker: potential-field guidance fed by the laser scanner's last scan (held between
+    scans) instead of the exact distance."""
+
+    code: int = GUIDANCE_LASER_FIELD
+
+
+GUIDANCES = (FieldGuidance, TrackingGuidance, LaserFieldGuidance)
+PLANT_MARKERS = (ModelPlant, ChainPlant)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def tracking_guidance(t, outs, goal, kinds, data, gains, ref, gains_c, refbuf) -> tuple:
-    """Tracking guidance, eq. (21), and the clearance: (v1, v2, v3, v4, rho (m))."""
+def field_guidance(t, outs, goal, kinds, data, gains, ref, gains_c, refbuf, sense) -> tuple:
+    """Potential-field guidance, eqs. (32)–(33), exact sensing: (v1, v2, v3 (m/s^4), v4
+    (rad/s^2), rho (m), rho as sensed (m) = rho)."""
+    v1, v2, v3, v4, rho = field_command(outs, goal, kinds, data, gains)
+    return v1, v2, v3, v4, rho, rho
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def tracking_guidance(t, outs, goal, kinds, data, gains, ref, gains_c, refbuf, sense) -> tuple:
+    """Tracking guidance, eq. (21), and the clearance: (v1, v2, v3, v4, rho (m), rho (m))."""
     v1, v2, v3, v4 = _tracking_command(t, outs, ref, gains_c, refbuf)
-    _, d, _, _, _ = nearest_obstacle(kinds, data, outs[0, 0], outs[1, 0], outs[2, 0])
-    return v1, v2, v3, v4, d - gains.radius_m
+    _, d, _, _, _ = nearest(kinds, data, outs[0, 0], outs[1, 0], outs[2, 0])
+    return v1, v2, v3, v4, d - gains.radius_m, d - gains.radius_m
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def laser_field_guidance(t, outs, goal, kinds, data, gains, ref, gains_c, refbuf, sense) -> tuple:
+    """Potential-field guidance fed by the held scan ``sense`` = [rho_real (m), grad (3)]:
+    (v1, v2, v3 (m/s^4), v4 (rad/s^2), true rho (m), sensed rho (m))."""
+    rho_est = sense[0] - gains.radius_m
+    mag = khatib_magnitude(rho_est, gains)
+    v1, v2, v3, v4 = field_command_from(
+        outs, goal, gains, mag * sense[1], mag * sense[2], mag * sense[3]
+    )
+    _, d, _, _, _ = nearest(kinds, data, outs[0, 0], outs[1, 0], outs[2, 0])
+    return v1, v2, v3, v4, d - gains.radius_m, rho_est
 
 
 @njit(cache=True, error_model="numpy")
@@ -157,7 +185,7 @@ def assemble_rhs(plant_code: int, guidance_code: int):
     ``xm`` (14,) receives the model view of the state (for the chain plant reconstructed by
     flatness) and the inputs are computed (the chain needs them only to show them).
     """
-    guide = field_guidance if guidance_code == GUIDANCE_FIELD else tracking_guidance
+    guide = (field_guidance, tracking_guidance, laser_field_guidance)[guidance_code]
     if plant_code == PLANT_MODEL:
 
         def model_rhs(
@@ -175,18 +203,21 @@ def assemble_rhs(plant_code: int, guidance_code: int):
             gains_c,
             outs,
             refbuf,
+            sense,
             xm,
             out,
             want_inputs,
         ):
             tr = attitude_trig(xs[S.PHI], xs[S.THETA], xs[S.PSI])
             output_derivatives_trig(xs, tr, vp, outs)
-            v1, v2, v3, v4, rho = guide(t, outs, goal, kinds, data, gains, ref, gains_c, refbuf)
+            v1, v2, v3, v4, rho, rho_est = guide(
+                t, outs, goal, kinds, data, gains, ref, gains_c, refbuf, sense
+            )
             status = singularity_trig(xs, tr, cfg.min_thrust_N, cfg.min_cos)
             if status != FL_OK:
                 for i in range(S.N_EXTENDED):
                     out[i] = 0.0
-                return status, rho, 0.0, 0.0, 0.0, 0.0
+                return status, rho, rho_est, 0.0, 0.0, 0.0, 0.0
             Ut1, U2, U3, U4 = linearizing_inputs_trig(xs, tr, v1, v2, v3, v4, vp)
             plant_derivative_trig(xs, tr, xs[S.U1], U2, U3, U4, vp, out)
             out[S.U1] = xs[S.ETA]
@@ -194,7 +225,7 @@ def assemble_rhs(plant_code: int, guidance_code: int):
             if want_inputs:
                 for i in range(S.N_EXTENDED):
                     xm[i] = xs[i]
-            return status, rho, Ut1, U2, U3, U4
+            return status, rho, rho_est, Ut1, U2, U3, U4
 
         return model_rhs
 
@@ -213,12 +244,15 @@ def assemble_rhs(plant_code: int, guidance_code: int):
         gains_c,
         outs,
         refbuf,
+        sense,
         xm,
         out,
         want_inputs,
     ):
         _outputs_from_chain(xs, outs)
-        v1, v2, v3, v4, rho = guide(t, outs, goal, kinds, data, gains, ref, gains_c, refbuf)
+        v1, v2, v3, v4, rho, rho_est = guide(
+            t, outs, goal, kinds, data, gains, ref, gains_c, refbuf, sense
+        )
         for i in range(9):
             out[S.C_POS + i] = xs[S.C_VEL + i]
         out[S.C_JERK + 0] = v1
@@ -231,7 +265,7 @@ def assemble_rhs(plant_code: int, guidance_code: int):
             _model_view_of_chain(xs, vp, xm)
             trm = attitude_trig(xm[S.PHI], xm[S.THETA], xm[S.PSI])
             Ut1, U2, U3, U4 = linearizing_inputs_trig(xm, trm, v1, v2, v3, v4, vp)
-        return FL_OK, rho, Ut1, U2, U3, U4
+        return FL_OK, rho, rho_est, Ut1, U2, U3, U4
 
     return chain_rhs
 
@@ -251,6 +285,7 @@ def closed_loop_rhs(
     gains_c,
     outs,
     refbuf,
+    sense,
     xm,
     out,
     want_inputs,
@@ -273,6 +308,7 @@ def closed_loop_rhs(
         gains_c,
         outs,
         refbuf,
+        sense,
         xm,
         out,
         want_inputs,
@@ -304,18 +340,85 @@ def _closed_loop_rhs_compiled(
     gains_c,
     outs,
     refbuf,
+    sense,
     xm,
     out,
     want_inputs,
 ):
     return assemble_rhs(
-        _marker_code(plant, (ModelPlant, ChainPlant)),
-        _marker_code(guidance, (FieldGuidance, TrackingGuidance)),
+        _marker_code(plant, PLANT_MARKERS),
+        _marker_code(guidance, GUIDANCES),
     )
 
 
+def _sensing_update_laser(plant_code: int):
+    """The laser stage for one plant: scan when due, hold the estimate in ``sense``."""
+
+    def update(
+        plant, guidance, k, x, vp, xm, dirs_B, kinds, data, lp, ranges, sense, scan_log, n_scans
+    ):
+        if k == 0:
+            seed_random(lp.seed)
+        if k % lp.scan_every != 0:
+            return n_scans
+        if plant_code == PLANT_MODEL:
+            for i in range(S.N_EXTENDED):
+                xm[i] = x[i]
+        else:
+            _model_view_of_chain(x, vp, xm)
+        tr = attitude_trig(xm[S.PHI], xm[S.THETA], xm[S.PSI])
+        scan(x[0], x[1], x[2], tr, dirs_B, kinds, data, lp, ranges)
+        rho_real, gx, gy, gz = nearest_return(ranges, dirs_B, tr, lp)
+        sense[0], sense[1], sense[2], sense[3] = rho_real, gx, gy, gz
+        scan_index = k // lp.scan_every
+        if scan_index % lp.keep_every == 0:
+            slot = scan_index // lp.keep_every
+            if slot < scan_log.shape[0]:
+                scan_log[slot, 0] = k * lp.dt_s
+                for i in range(3):
+                    scan_log[slot, 1 + i] = x[i]
+                    scan_log[slot, 4 + i] = xm[S.PHI + i]
+                for j in range(ranges.shape[0]):
+                    scan_log[slot, 7 + j] = ranges[j]
+                n_scans = slot + 1
+        return n_scans
+
+    return update
+
+
+def _sensing_update_none(
+    plant, guidance, k, x, vp, xm, dirs_B, kinds, data, lp, ranges, sense, scan_log, n_scans
+):
+    return n_scans
+
+
+def update_sensing(
+    plant, guidance, k, x, vp, xm, dirs_B, kinds, data, lp, ranges, sense, scan_log, n_scans
+):
+    """The sensing stage at the start of step ``k``: with laser guidance, every
+    ``lp.scan_every`` steps a scan from the current pose into ``ranges`` (n_rays,), its
+    estimate [rho_real (m), grad (3)] into ``sense`` (4,), and every ``lp.keep_every``-th scan
+    into ``scan_log`` (rows [t (s), x, y, z (m), phi, theta, psi (rad), ranges (m)...]).
+    Returns the number of logged scans. Nothing for exact sensing."""
+    if guidance.code != GUIDANCE_LASER_FIELD:
+        return n_scans
+    impl = _sensing_update_laser(plant.code)
+    return impl(
+        plant, guidance, k, x, vp, xm, dirs_B, kinds, data, lp, ranges, sense, scan_log, n_scans
+    )
+
+
+@overload(update_sensing, inline="always")
+def _update_sensing_compiled(
+    plant, guidance, k, x, vp, xm, dirs_B, kinds, data, lp, ranges, sense, scan_log, n_scans
+):
+    if _marker_code(guidance, GUIDANCES) != GUIDANCE_LASER_FIELD:
+        return _sensing_update_none
+    return _sensing_update_laser(_marker_code(plant, PLANT_MARKERS))
+
+
 @njit(cache=True, error_model="numpy")
-def _record(rows, n, t, xm, rho, Ut1, U2, U3, U4) -> None:
+def _record(rows, n, t, xm, rho, rho_est, Ut1, U2, U3, U4) -> None:
     row = rows[n]
     row[G.COL_T] = t
     for i in range(S.N_EXTENDED):
@@ -330,6 +433,7 @@ def _record(rows, n, t, xm, rho, Ut1, U2, U3, U4) -> None:
     row[G.COL_F + 2] = F3
     row[G.COL_F + 3] = F4
     row[G.COL_UT1] = Ut1
+    row[G.COL_RHO_EST] = rho_est
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -371,14 +475,31 @@ def _accumulate(metrics, t, dt, x, xm, outs, rho, U2, U3, U4, goal, cfg, last) -
 
 @njit(cache=True, error_model="numpy")
 def run_loop(
-    plant, guidance, x0, cfg, vp, gains, goal, kinds, data, ref, gains_c, rows, metrics
+    plant,
+    guidance,
+    x0,
+    cfg,
+    vp,
+    gains,
+    goal,
+    kinds,
+    data,
+    ref,
+    gains_c,
+    rows,
+    metrics,
+    dirs_B,
+    lp,
+    scan_log,
 ) -> tuple:
     """Integrate the closed loop of the ``plant`` and ``guidance`` stages (marker records) from
     ``x0`` (14,) for ``cfg.n_steps`` RK4 steps; ``goal`` is a 4-tuple (x, y, z (m), psi (rad)).
 
     Fills ``rows`` (n_out, N_COLUMNS) with one row per output step and ``metrics``
-    (N_METRICS,) with the in-loop accumulators. Returns (rows written, status code, end time s).
-    A singularity or divergence stops the run at once.
+    (N_METRICS,) with the in-loop accumulators; with laser guidance scans along ``dirs_B``
+    (n_rays, 3) with ``lp`` (LaserParams) and logs some in ``scan_log`` (see
+    ``update_sensing``). Returns (rows written, status code, end time s, scans logged). A
+    singularity or divergence stops the run at once.
     """
     n = x0.shape[0]
     x = x0.copy()
@@ -387,6 +508,9 @@ def run_loop(
     deriv = np.empty(n)
     K = np.empty((4, n))  # the RK4 slopes k1..k4, one row per stage
     outs, refbuf, xm = np.zeros((4, 4)), np.zeros((4, 5)), np.zeros(S.N_EXTENDED)
+    sense = np.array([np.inf, 0.0, 0.0, 0.0])  # held scan estimate: rho_real (m), grad (3)
+    ranges = np.empty(dirs_B.shape[0])
+    n_scans = 0
     dt = cfg.dt_s
 
     metrics[:] = 0.0
@@ -407,9 +531,26 @@ def run_loop(
     # controller evaluated at each like a continuous-time model.
     while True:
         t = k * dt
+        if stage == 0:
+            n_scans = update_sensing(
+                plant,
+                guidance,
+                k,
+                x,
+                vp,
+                xm,
+                dirs_B,
+                kinds,
+                data,
+                lp,
+                ranges,
+                sense,
+                scan_log,
+                n_scans,
+            )
         h = rk4_stage_offset(stage, dt)
         rk4_stage_state(x, h, K, stage, stage_x)
-        st, rho, Ut1, U2, U3, U4 = closed_loop_rhs(
+        st, rho, rho_est, Ut1, U2, U3, U4 = closed_loop_rhs(
             plant,
             guidance,
             t + h,
@@ -424,6 +565,7 @@ def run_loop(
             gains_c,
             outs,
             refbuf,
+            sense,
             xm,
             deriv,
             stage == 0,
@@ -433,7 +575,7 @@ def run_loop(
         last = k == cfg.n_steps
         if stage == 0:
             if k % cfg.output_every == 0 and n_rows < rows.shape[0]:
-                _record(rows, n_rows, t, xm, rho, Ut1, U2, U3, U4)
+                _record(rows, n_rows, t, xm, rho, rho_est, Ut1, U2, U3, U4)
                 n_rows += 1
             if st == FL_OK:
                 _accumulate(metrics, t, dt, x, xm, outs, rho, U2, U3, U4, goal, cfg, last)
@@ -461,4 +603,4 @@ def run_loop(
         k += 1
     if status == STATUS_COMPLETED and not math.isnan(metrics[G.M_COLLISION_T]):
         status = STATUS_COLLIDED
-    return n_rows, status, t
+    return n_rows, status, t, n_scans

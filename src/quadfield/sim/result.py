@@ -18,6 +18,31 @@ _INDEX = {name: i for i, name in enumerate(TRAJECTORY_COLUMNS)}
 
 
 @dataclass(frozen=True, eq=False)
+class ScanLog:
+    """Laser scans kept from a run (every ``keep_every``-th scan, see ``[laser] keep_scans``)."""
+
+    t: np.ndarray
+    """(k,) scan times (s)."""
+    pose: np.ndarray
+    """(k, 6) x, y, z (m), phi, theta, psi (rad) at each scan."""
+    ranges: np.ndarray
+    """(k, n_rays) measured ranges (m); inf where a ray returned nothing."""
+    dirs_B: np.ndarray
+    """(n_rays, 3) unit ray directions in the body frame."""
+
+    def hits_W(self, i: int) -> np.ndarray:
+        """(n_rays, 3) world positions (m) of scan ``i``'s returns (NaN where none)."""
+        from quadfield.model.frames import rotation_WB
+
+        R = np.asarray(rotation_WB(*self.pose[i, 3:6]))
+        dirs_W = self.dirs_B @ R.T
+        with np.errstate(invalid="ignore"):
+            hits = self.pose[i, :3] + dirs_W * self.ranges[i][:, None]
+        hits[~np.isfinite(self.ranges[i])] = np.nan
+        return hits
+
+
+@dataclass(frozen=True, eq=False)
 class Result:
     """One run. Signals are attributes named as the trajectory columns (``result.t``,
     ``result.x`` ... ``result.rho``; see ``sim.signals.TRAJECTORY_COLUMNS`` for units), each a
@@ -32,6 +57,8 @@ class Result:
     """(n, len(TRAJECTORY_COLUMNS)) every stored signal, one row per output step."""
     metrics: dict[str, Any]
     """SPEC §8 metrics (plus a few extras, see ``sim.metrics``)."""
+    scans: ScanLog | None = None
+    """The logged laser scans (decimated), None with exact sensing."""
 
     def __getattr__(self, name: str) -> np.ndarray:
         index = _INDEX.get(name)

@@ -2,16 +2,17 @@
 
 TRAJECTORY_COLUMNS = (
     "t", "x", "y", "z", "phi", "theta", "psi", "vx", "vy", "vz", "p", "q", "r",
-    "U1", "eta", "U2", "U3", "U4", "rho", "F1", "F2", "F3", "F4", "U1_ddot",
+    "U1", "eta", "U2", "U3", "U4", "rho", "F1", "F2", "F3", "F4", "U1_ddot", "rho_est",
 )  # fmt: skip
 """Columns of a trajectory row: t (s); x, y, z (m); phi, theta, psi (rad); vx, vy, vz (m/s, W);
 p, q, r (rad/s, B); U1 (N); eta (N/s); U2, U3, U4 (N); rho clearance (m); F1..F4 rotor forces
-(N); U1_ddot = d(eta)/dt (N/s^2)."""
+(N); U1_ddot = d(eta)/dt (N/s^2); rho_est the clearance the guidance used (m): rho itself
+with exact sensing, the last laser scan's estimate with laser sensing."""
 UNITS = {
     "t": "s", "x": "m", "y": "m", "z": "m", "phi": "rad", "theta": "rad", "psi": "rad",
     "vx": "m/s", "vy": "m/s", "vz": "m/s", "p": "rad/s", "q": "rad/s", "r": "rad/s",
     "U1": "N", "eta": "N/s", "U2": "N", "U3": "N", "U4": "N", "rho": "m",
-    "F1": "N", "F2": "N", "F3": "N", "F4": "N", "U1_ddot": "N/s^2",
+    "F1": "N", "F2": "N", "F3": "N", "F4": "N", "U1_ddot": "N/s^2", "rho_est": "m",
 }  # fmt: skip
 COL_T = 0
 COL_STATE = 1  # 14 extended model states follow (model.state layout)
@@ -19,6 +20,7 @@ COL_U2, COL_U3, COL_U4 = 15, 16, 17
 COL_RHO = 18
 COL_F = 19
 COL_UT1 = 23
+COL_RHO_EST = 24
 N_COLUMNS = len(TRAJECTORY_COLUMNS)
 
 # in-loop metric accumulators

@@ -8,10 +8,17 @@ from quadfield.errors import InputError
 from quadfield.scenario.loader import field_gains, obstacle_arrays, vehicle_params
 from quadfield.scenario.schema import Scenario
 from quadfield.sim import signals as G
-from quadfield.sim.build import PLANTS, initial_state, loop_config, stages, tracking_arrays
+from quadfield.sim.build import (
+    PLANTS,
+    initial_state,
+    laser_arrays,
+    loop_config,
+    stages,
+    tracking_arrays,
+)
 from quadfield.sim.loop import run_loop
 from quadfield.sim.metrics import compute_metrics
-from quadfield.sim.result import Result
+from quadfield.sim.result import Result, ScanLog
 
 
 def simulate(scenario: Scenario, plant: str = "model") -> Result:
@@ -35,7 +42,8 @@ def simulate(scenario: Scenario, plant: str = "model") -> Result:
     acc = np.zeros(G.N_METRICS)
     x0 = initial_state(scenario, plant, vp)
     plant_stage, guidance_stage = stages(scenario, plant)
-    n_rows, status, t_end = run_loop(
+    dirs_B, laser_params, scan_log = laser_arrays(scenario)
+    n_rows, status, t_end, n_scans = run_loop(
         plant_stage,
         guidance_stage,
         x0,
@@ -49,6 +57,9 @@ def simulate(scenario: Scenario, plant: str = "model") -> Result:
         gains_c,
         rows,
         acc,
+        dirs_B,
+        laser_params,
+        scan_log,
     )
     rows = rows[:n_rows]
     metrics = compute_metrics(
@@ -60,4 +71,8 @@ def simulate(scenario: Scenario, plant: str = "model") -> Result:
         scenario.tolerances.goal_m,
         field=scenario.guidance == "field",
     )
-    return Result(scenario=scenario, plant=plant, rows=rows, metrics=metrics)
+    scans = None
+    if scenario.sensing == "laser":
+        log = scan_log[:n_scans]
+        scans = ScanLog(t=log[:, 0], pose=log[:, 1:7], ranges=log[:, 7:], dirs_B=dirs_B)
+    return Result(scenario=scenario, plant=plant, rows=rows, metrics=metrics, scans=scans)

@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
@@ -173,10 +174,89 @@ RUN_FIGURES = ("xy.png", "xz_yz.png", "outputs.png")
 
 
 def draw_run_figures(result: Result, out: str | Path) -> list[Path]:
-    """Write the figures of one run into the folder ``out``: xy, xz/yz and outputs (PNG)."""
+    """Write the figures of one run into the folder ``out``: xy, xz/yz and outputs (PNG); with
+    laser sensing also scans.png (rays on the xy path), scan_polar.png and clearance.png."""
     out = Path(out)
-    return [
+    paths = [
         save(plot_xy(result), out / "xy.png"),
         save(plot_xz_yz(result), out / "xz_yz.png"),
         save(plot_outputs(result), out / "outputs.png"),
     ]
+    if result.scans is not None and len(result.scans.t):
+        paths.append(save(plot_scans_xy(result), out / "scans.png"))
+        paths.append(save(plot_scan_polar(result), out / "scan_polar.png"))
+        paths.append(save(plot_clearance(result), out / "clearance.png"))
+    return paths
+
+
+def _scan_index(result: Result, time_s: float) -> int:
+    assert result.scans is not None
+    return int(np.argmin(np.abs(result.scans.t - time_s)))
+
+
+def plot_scans_xy(
+    result: Result, times_s: Sequence[float] | None = None, max_rays: int = 180
+) -> Figure:
+    """The xy path with laser scans drawn at ``times_s`` (s; default four spread over the run):
+    rays from the vehicle to their hits (m), at most ``max_rays`` per scan."""
+    if result.scans is None or not len(result.scans.t):
+        raise ValueError("this result has no laser scans (sensing = 'exact')")
+    scans = result.scans
+    if times_s is None:
+        times_s = list(np.linspace(scans.t[0], scans.t[-1], 4))
+    fig = plot_xy(result, title=f"{result.scenario.name}: laser scans on the xy path")
+    ax = fig.axes[0]
+    for n, t in enumerate(times_s):
+        i = _scan_index(result, t)
+        hits = scans.hits_W(i)
+        step = max(1, len(hits) // max_rays)
+        origin = scans.pose[i, :3]
+        colour = f"C{(n + 2) % 10}"
+        for h in hits[::step]:
+            if np.isfinite(h[0]):
+                ax.plot([origin[0], h[0]], [origin[1], h[1]], color=colour, lw=0.4, alpha=0.5)
+        ax.plot(
+            hits[:, 0], hits[:, 1], ".", color=colour, ms=2.5, label=f"scan at {scans.t[i]:.1f} s"
+        )
+    ax.legend(loc="best", fontsize=8)
+    return fig
+
+
+def plot_scan_polar(result: Result, time_s: float | None = None) -> Figure:
+    """Range (m) against the ray's horizontal angle in the body frame (rad) for the scan closest
+    to ``time_s`` (s; default the closest approach to an obstacle); for a block scan, the
+    shortest return over its vertical rays."""
+    if result.scans is None or not len(result.scans.t):
+        raise ValueError("this result has no laser scans (sensing = 'exact')")
+    scans = result.scans
+    if time_s is None:
+        time_s = float(result.t[int(np.argmin(result.rho))])
+    i = _scan_index(result, time_s)
+    azimuth = np.arctan2(scans.dirs_B[:, 1], scans.dirs_B[:, 0])
+    order = np.unique(np.round(azimuth, 9), return_inverse=True)
+    best = np.full(len(order[0]), np.inf)
+    np.minimum.at(best, order[1], scans.ranges[i])
+    fig = new_figure(6.0, 6.0)
+    ax = fig.add_subplot(projection="polar")
+    finite = np.isfinite(best)
+    ax.plot(order[0][finite], best[finite], ".", ms=4)
+    las = result.scenario.laser
+    ax.set_rmax(las.max_range_m)
+    ax.set_title(f"scan at t = {scans.t[i]:.2f} s: range [m] vs body azimuth", fontsize=10)
+    return fig
+
+
+def plot_clearance(result: Result) -> Figure:
+    """The clearance rho (m) against t (s): exact (from the world) and as the guidance saw it
+    (the laser's held estimate)."""
+    fig = new_figure(8.0, 4.0)
+    ax = fig.subplots()
+    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.13, top=0.9)
+    ax.plot(result.t, result.rho, label="ρ exact", lw=1.4)
+    ax.plot(result.t, result.rho_est, "--", label="ρ estimated (laser)", lw=1.2)
+    ax.axhline(0.0, color="k", lw=0.8, ls=":", label="contact")
+    ax.axhline(result.scenario.navigation.rho_max_m, color="0.5", lw=0.8, ls=":", label="ρ_max")
+    ax.set(xlabel="t [s]", ylabel="ρ [m]", title=f"{result.scenario.name}: clearance")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig

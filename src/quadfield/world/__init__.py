@@ -1,11 +1,27 @@
-"""Obstacles and worlds."""
+"""Worlds: obstacle shapes with exact distance, gradient and ray kernels; generators; importers."""
 
 from quadfield.world.obstacles import (
+    BOX,
+    CAPSULE,
+    CYLINDER,
+    HALFSPACE,
     SPHERE,
-    VERTICAL_CYLINDER,
+    cast_ray,
+    distance_to,
     empty_world,
-    nearest_obstacle,
-    signed_distance,
+    nearest,
+    world_arrays,
 )
 
-__all__ = ["SPHERE", "VERTICAL_CYLINDER", "empty_world", "nearest_obstacle", "signed_distance"]
+__all__ = [
+    "BOX",
+    "CAPSULE",
+    "CYLINDER",
+    "HALFSPACE",
+    "SPHERE",
+    "cast_ray",
+    "distance_to",
+    "empty_world",
+    "nearest",
+    "world_arrays",
+]

@@ -1,64 +1,109 @@
-"""Obstacles as flat arrays for the compiled loop: exact signed distance and gradient.
+"""Worlds for the compiled loop: scenario obstacles as flat arrays, and the queries on them.
 
-A world is ``kinds`` (n,) int64 and ``data`` (n, 8) float64, one row per obstacle:
-
-- ``SPHERE``: data[0:3] centre (m), data[3] radius (m).
-- ``VERTICAL_CYLINDER`` (infinite, axis along world z): data[0:2] axis (x, y) (m), data[3] radius.
+A world is ``kinds`` (n,) int64 and ``data`` (n, ROW) float64, one row per obstacle; the
+shapes, their row layouts and the exact distance, gradient and ray kernels are in
+``world.shapes``. This module turns scenario obstacle tables into such rows.
 """
 
-import math
+from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
-from numba import njit
 
-SPHERE = 0
-VERTICAL_CYLINDER = 1
-ROW = 8
-KIND_NAMES = {SPHERE: "sphere", VERTICAL_CYLINDER: "cylinder"}
+from quadfield.model.frames import rotation_WB
+from quadfield.world.shapes import (
+    BOX,
+    CAPSULE,
+    CYLINDER,
+    HALFSPACE,
+    ROW,
+    SPHERE,
+    cast_ray,
+    distance_to,
+    nearest,
+    row_for_box,
+    row_for_capsule,
+    row_for_cylinder,
+    row_for_halfspace,
+    row_for_sphere,
+)
+
+KIND_NAMES = {
+    SPHERE: "sphere",
+    CYLINDER: "cylinder",
+    BOX: "box",
+    HALFSPACE: "halfspace",
+    CAPSULE: "capsule",
+}
+
+__all__ = [
+    "BOX",
+    "CAPSULE",
+    "CYLINDER",
+    "HALFSPACE",
+    "KIND_NAMES",
+    "ROW",
+    "SPHERE",
+    "cast_ray",
+    "describe",
+    "distance_to",
+    "empty_world",
+    "nearest",
+    "obstacle_row",
+    "world_arrays",
+]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def distance_to(
-    kinds: np.ndarray, data: np.ndarray, i: int, px: float, py: float, pz: float
-) -> tuple:
-    """Signed distance (m) from point p to the surface of obstacle ``i`` (negative inside) and
-    the unit gradient ``(nx, ny, nz)``: the direction from the closest surface point to p.
+def obstacle_row(obs: Any) -> tuple[int, np.ndarray]:
+    """One scenario obstacle table (``scenario.schema`` model) as ``(kind, row (ROW,))``.
 
-    At the exact centre (axis) the gradient is undefined; +x is returned. Takes the whole
-    world and an index so the compiled loop makes no array views.
+    Raises ValueError (from the shape builders) for impossible geometry.
     """
-    if kinds[i] == SPHERE:
-        dx, dy, dz = px - data[i, 0], py - data[i, 1], pz - data[i, 2]
-    else:
-        dx, dy, dz = px - data[i, 0], py - data[i, 1], 0.0
-    norm = math.sqrt(dx * dx + dy * dy + dz * dz)
-    if norm == 0.0:
-        return -data[i, 3], 1.0, 0.0, 0.0
-    return norm - data[i, 3], dx / norm, dy / norm, dz / norm
+    if obs.type == "sphere":
+        return row_for_sphere(np.array(obs.center_m), obs.radius_m)
+    if obs.type == "cylinder":
+        centre = (
+            np.array([*obs.center_m, 0.0][:3]) if len(obs.center_m) == 2 else np.array(obs.center_m)
+        )
+        half = np.inf if obs.length_m is None else 0.5 * obs.length_m
+        if len(obs.center_m) == 2 and obs.length_m is not None:
+            raise ValueError("a finite cylinder (length_m) needs a 3D center_m")
+        return row_for_cylinder(centre, np.array(obs.axis), obs.radius_m, half)
+    if obs.type == "box":
+        rpy = obs.rotation_rpy_rad if obs.rotation_rpy_rad is not None else (0.0, 0.0, obs.yaw_rad)
+        if obs.rotation_rpy_rad is not None and obs.yaw_rad != 0.0:
+            raise ValueError("give yaw_rad or rotation_rpy_rad, not both")
+        rotation = np.asarray(rotation_WB(*rpy))
+        return row_for_box(np.array(obs.center_m), 0.5 * np.array(obs.size_m), rotation)
+    if obs.type == "halfspace":
+        return row_for_halfspace(np.array(obs.point_m), np.array(obs.normal))
+    return row_for_capsule(np.array(obs.a_m), np.array(obs.b_m), obs.radius_m)
 
 
-@njit(cache=True, error_model="numpy")
-def signed_distance(kind: int, row: np.ndarray, px: float, py: float, pz: float) -> tuple:
-    """Signed distance (m) from p to one obstacle given as ``kind`` and its data ``row`` (8,),
-    and the unit gradient (nx, ny, nz) pointing from the closest surface point to p."""
-    kinds = np.array([kind])
-    return distance_to(kinds, row.reshape(1, -1), 0, px, py, pz)
+def world_arrays(obstacles: list[Any]) -> tuple[np.ndarray, np.ndarray]:
+    """Scenario obstacles as the loop's ``(kinds (n,), data (n, ROW))`` arrays.
 
-
-@njit(cache=True, error_model="numpy", inline="always")
-def nearest_obstacle(kinds: np.ndarray, data: np.ndarray, px: float, py: float, pz: float) -> tuple:
-    """Nearest obstacle to p: (index, signed distance (m), nx, ny, nz). Index -1 if none.
-
-    ``rho`` is a min over obstacles (erratum E7), not an argmin.
+    Raises ValueError naming the obstacle index for impossible geometry.
     """
-    best, best_d, bx, by, bz = -1, np.inf, 0.0, 0.0, 0.0
-    for i in range(kinds.shape[0]):
-        d, nx, ny, nz = distance_to(kinds, data, i, px, py, pz)
-        if d < best_d:
-            best, best_d, bx, by, bz = i, d, nx, ny, nz
-    return best, best_d, bx, by, bz
+    kinds = np.zeros(len(obstacles), dtype=np.int64)
+    data = np.zeros((len(obstacles), ROW))
+    for i, obs in enumerate(obstacles):
+        try:
+            kinds[i], data[i] = obstacle_row(obs)
+        except ValueError as exc:
+            raise ValueError(f"obstacle {i}: {exc}") from None
+    return kinds, data
+
+
+def describe(obs: Any) -> str:
+    """A short description of a scenario obstacle for messages (SI units)."""
+    fields = obs.model_dump(exclude={"type"}, exclude_none=True)
+    return f"{obs.type} " + ", ".join(
+        f"{k} {list(v) if isinstance(v, tuple) else v}" for k, v in fields.items()
+    )
 
 
 def empty_world() -> tuple[np.ndarray, np.ndarray]:
-    """A world with no obstacles: ``(kinds (0,), data (0, 8))``."""
+    """A world with no obstacles: ``(kinds (0,), data (0, ROW))``."""
     return np.zeros(0, dtype=np.int64), np.zeros((0, ROW))

@@ -1,0 +1,1 @@
+"""Sensors: the body-mounted laser scanner."""

@@ -1,0 +1,144 @@
+"""A body-mounted laser scanner and the estimate of rho and grad(rho) from one scan (SPEC §4, §6).
+
+The scanner sits at the centre of mass and turns with the vehicle: its rays are fixed in the
+body frame and rotated by R_WB. A scan is a ring (2D: one vertical row) or a block (3D:
+horizontal x vertical rays over given fields of view). Each ray returns the range to the first
+obstacle surface within ``max_range_m``, with Gaussian range noise and random dropouts; returns
+below ``min_range_m`` are ignored or taken as contact. From a scan the potential field needs
+``rho_real`` (the nearest return) and ``grad(rho)`` (the unit vector from that return's hit
+point back to the vehicle, in the world frame); with no return there is no repulsion.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from quadfield.model.frames import Trig, rotation_from_trig
+from quadfield.world.shapes import cast_ray
+
+BELOW_MIN_IGNORE = 0
+"""A return below the minimum range is dropped (the sensor cannot see that close)."""
+BELOW_MIN_CONTACT = 1
+"""A return below the minimum range is taken as contact (rho_real = 0)."""
+
+
+class LaserParams(NamedTuple):
+    """Settings of the scanner (SI units; angles in rad)."""
+
+    min_range_m: float
+    """Shortest range the sensor reports (m)."""
+    max_range_m: float
+    """Longest range the sensor reports (m); beyond it, no return."""
+    noise_std_m: float
+    """Standard deviation of the Gaussian range noise (m)."""
+    dropout_probability: float
+    """Probability that a ray returns nothing, independently per ray and scan."""
+    below_min: int
+    """BELOW_MIN_IGNORE or BELOW_MIN_CONTACT."""
+    scan_every: int
+    """Integration steps between scans; the last scan is held in between."""
+    keep_every: int
+    """Log every this many scans in the result (decimation)."""
+    dt_s: float
+    """Integration step (s), to time the logged scans."""
+    seed: int
+    """Seed of the noise and dropouts."""
+
+
+def ray_directions_B(
+    horizontal_rays: int, vertical_rays: int, horizontal_fov_rad: float, vertical_fov_rad: float
+) -> np.ndarray:
+    """Unit ray directions in the body frame, shape (horizontal_rays * vertical_rays, 3).
+
+    Horizontal angles span the field of view centred on body +x (a full turn, 2 pi, is
+    sampled without repeating its end); vertical angles span ``vertical_fov_rad`` centred on
+    the body xy plane (a single row lies in that plane). Row-major: vertical index outer.
+    """
+    if horizontal_rays < 1 or vertical_rays < 1:
+        raise ValueError("a scan needs at least one ray in each direction")
+    if math.isclose(horizontal_fov_rad, 2 * math.pi):
+        azimuth = np.arange(horizontal_rays) * (2 * math.pi / horizontal_rays) - math.pi
+    elif horizontal_rays == 1:
+        azimuth = np.zeros(1)
+    else:
+        azimuth = np.linspace(-horizontal_fov_rad / 2, horizontal_fov_rad / 2, horizontal_rays)
+    if vertical_rays == 1:
+        elevation = np.zeros(1)
+    else:
+        elevation = np.linspace(-vertical_fov_rad / 2, vertical_fov_rad / 2, vertical_rays)
+    el, az = np.meshgrid(elevation, azimuth, indexing="ij")
+    dirs = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)
+    return np.ascontiguousarray(dirs.reshape(-1, 3))
+
+
+@njit(cache=True, error_model="numpy")
+def scan(
+    px: float,
+    py: float,
+    pz: float,
+    tr: Trig,
+    dirs_B: np.ndarray,
+    kinds: np.ndarray,
+    data: np.ndarray,
+    params: LaserParams,
+    ranges: np.ndarray,
+) -> None:
+    """One scan from position p (m) with attitude ``tr``: fills ``ranges`` (n_rays,) with the
+    measured range of each ray (m), ``inf`` for no return. Noise and dropouts draw from numba's
+    random state (seed it with ``seed_random``)."""
+    R = rotation_from_trig(tr)
+    for j in range(dirs_B.shape[0]):
+        bx, by, bz = dirs_B[j, 0], dirs_B[j, 1], dirs_B[j, 2]
+        dx = R[0] * bx + R[1] * by + R[2] * bz
+        dy = R[3] * bx + R[4] * by + R[5] * bz
+        dz = R[6] * bx + R[7] * by + R[8] * bz
+        t, _ = cast_ray(
+            kinds, data, px, py, pz, dx, dy, dz, params.max_range_m + 6.0 * params.noise_std_m
+        )
+        if params.dropout_probability > 0.0 and np.random.random() < params.dropout_probability:
+            t = np.inf
+        if math.isfinite(t) and params.noise_std_m > 0.0:
+            t = max(t + params.noise_std_m * np.random.standard_normal(), 0.0)
+        if t > params.max_range_m:
+            t = np.inf
+        ranges[j] = t
+
+
+@njit(cache=True, error_model="numpy")
+def nearest_return(ranges: np.ndarray, dirs_B: np.ndarray, tr: Trig, params: LaserParams) -> tuple:
+    """Estimate from one scan: (rho_real (m), gx, gy, gz): the nearest valid return and the unit
+    vector from its hit point back to the vehicle in the world frame. ``rho_real = inf`` (no
+    repulsion) when nothing valid returned; 0 when a return below the minimum range counts as
+    contact."""
+    best, jbest = np.inf, -1
+    contact = False
+    for j in range(ranges.shape[0]):
+        r = ranges[j]
+        if not math.isfinite(r):
+            continue
+        if r < params.min_range_m:
+            if params.below_min == BELOW_MIN_CONTACT:
+                contact = True
+                if r < best:
+                    best, jbest = r, j
+            continue
+        if r < best:
+            best, jbest = r, j
+    if jbest < 0:
+        return np.inf, 0.0, 0.0, 0.0
+    R = rotation_from_trig(tr)
+    bx, by, bz = dirs_B[jbest, 0], dirs_B[jbest, 1], dirs_B[jbest, 2]
+    gx = -(R[0] * bx + R[1] * by + R[2] * bz)
+    gy = -(R[3] * bx + R[4] * by + R[5] * bz)
+    gz = -(R[6] * bx + R[7] * by + R[8] * bz)
+    return (0.0 if contact else best), gx, gy, gz
+
+
+@njit(cache=True)
+def seed_random(seed: int) -> None:
+    """Seed numba's random state (noise, dropouts) so that runs reproduce exactly."""
+    np.random.seed(seed)
