@@ -225,9 +225,9 @@ def world(
             data = generators.world_to_scenario_dict(
                 generators.generate(name, seed, **overrides), duration_s=duration
             )
-            for key, text in (("start", start), ("goal", goal)):
-                if text is not None:
-                    data[key]["position_m"] = _vector(text, f"--{key}")
+            for key, given in (("start", start), ("goal", goal)):
+                if given is not None:
+                    data[key]["position_m"] = _vector(given, f"--{key}")
         text = toml_writer.dumps(data)
         # what is printed must load: check it as `run` would
         import tempfile

@@ -13,9 +13,11 @@ from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
-from matplotlib.patches import Circle
+from matplotlib.patches import Polygon
 
 from quadfield.sim.result import Result
+from quadfield.viz.outlines import PLANES, outline
+from quadfield.world.shapes import HALFSPACE
 
 STYLES = ({"color": "tab:blue", "ls": "-"}, {"color": "tab:red", "ls": "--"})
 
@@ -34,46 +36,32 @@ def _label(result: Result) -> str:
 
 
 def obstacle_sections(ax: Any, scenario: Any, plane: str) -> None:
-    """Draw each obstacle's section in ``plane`` ("xy", "xz" or "yz") with its C-obstacle and
-    influence radius."""
+    """Draw each obstacle as seen in ``plane`` ("xy", "xz" or "yz"), with its C-obstacle (grown
+    by the vehicle radius r, dashed) and its influence region (grown by r + rho_max, dotted)."""
+    from quadfield.world.obstacles import world_arrays
+
     r = scenario.navigation.radius_m
     rho_max = scenario.navigation.rho_max_m
-    axes = {"xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}[plane]
-    for n, obs in enumerate(scenario.obstacles):
+    kinds, data = world_arrays(scenario.obstacles)
+    for n in range(len(kinds)):
+        out_of_plane = np.delete(data[n, 3:6], list(PLANES[plane]))[0]
+        if kinds[n] == HALFSPACE and abs(abs(out_of_plane) - 1.0) < 1e-12:
+            continue  # a boundary parallel to the view (a floor seen from above) would cover it
         labels = (
             ("obstacle", "C-obstacle (+ r)", "influence (+ r + ρ_max)") if n == 0 else (None,) * 3
         )
-        if obs.type == "cylinder" and plane != "xy":
-            i = axes[0]
-            c = obs.center_m[i]
-            ax.axvspan(
-                c - obs.radius_m, c + obs.radius_m, color="0.55", alpha=0.6, lw=0, label=labels[0]
-            )
-            for half, style, label in (
-                (obs.radius_m + r, "--", labels[1]),
-                (obs.radius_m + r + rho_max, ":", labels[2]),
-            ):
-                ax.axvline(c - half, color="0.3", ls=style, lw=0.9, label=label)
-                ax.axvline(c + half, color="0.3", ls=style, lw=0.9)
-            continue
-        centre = (obs.center_m[axes[0]], obs.center_m[axes[1]])
-        ax.add_patch(Circle(centre, obs.radius_m, color="0.55", alpha=0.6, lw=0, label=labels[0]))
-        ax.add_patch(
-            Circle(
-                centre, obs.radius_m + r, fill=False, ls="--", color="0.3", lw=0.9, label=labels[1]
-            )
+        styles = (
+            {"closed": True, "color": "0.55", "alpha": 0.6, "lw": 0},
+            {"closed": True, "fill": False, "ls": "--", "color": "0.3", "lw": 0.9},
+            {"closed": True, "fill": False, "ls": ":", "color": "0.3", "lw": 0.9},
         )
-        ax.add_patch(
-            Circle(
-                centre,
-                obs.radius_m + r + rho_max,
-                fill=False,
-                ls=":",
-                color="0.3",
-                lw=0.9,
-                label=labels[2],
-            )
-        )
+        for grow, style, label in zip((0.0, r, r + rho_max), styles, labels, strict=True):
+            polygon, bounded = outline(kinds[n], data[n], plane, grow)
+            patch = Polygon(polygon, label=label, **style)
+            if bounded:
+                ax.add_patch(patch)
+            else:
+                ax.add_artist(patch)  # infinite: cut far out, must not set the view's limits
 
 
 def _plane(ax: Any, results: list[Result], plane: str, styles: Sequence[dict] | None) -> None:
@@ -241,7 +229,7 @@ def plot_scan_polar(result: Result, time_s: float | None = None) -> Figure:
     finite = np.isfinite(best)
     ax.plot(order[0][finite], best[finite], ".", ms=4)
     las = result.scenario.laser
-    ax.set_rmax(las.max_range_m)
+    ax.set_ylim(0.0, las.max_range_m)
     ax.set_title(f"scan at t = {scans.t[i]:.2f} s: range [m] vs body azimuth", fontsize=10)
     return fig
 

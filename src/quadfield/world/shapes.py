@@ -110,24 +110,48 @@ def _unit_or_perpendicular(x: float, y: float, z: float, ax: float, ay: float, a
 # signed distance
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _row_of(data: np.ndarray, i: int) -> tuple:
+    """Row ``i`` of ``data`` (n, 16) as a 16-tuple of floats: the per-shape kernels take it by
+    value, so calling them passes no array (and counts no references)."""
+    return (
+        data[i, 0],
+        data[i, 1],
+        data[i, 2],
+        data[i, 3],
+        data[i, 4],
+        data[i, 5],
+        data[i, 6],
+        data[i, 7],
+        data[i, 8],
+        data[i, 9],
+        data[i, 10],
+        data[i, 11],
+        data[i, 12],
+        data[i, 13],
+        data[i, 14],
+        data[i, 15],
+    )
+
+
 @njit(cache=True, error_model="numpy")
-def _sphere_distance(data: np.ndarray, i: int, px: float, py: float, pz: float) -> tuple:
+def _sphere_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
     """Signed distance (m) and unit gradient for SPHERE row ``i``; +x at the centre."""
-    wx, wy, wz = px - data[i, 0], py - data[i, 1], pz - data[i, 2]
+    wx, wy, wz = px - row[0], py - row[1], pz - row[2]
     norm = math.sqrt(wx * wx + wy * wy + wz * wz)
     nx, ny, nz = _unit_or(wx, wy, wz, 1.0, 0.0, 0.0)
-    return norm - data[i, 3], nx, ny, nz
+    return norm - row[3], nx, ny, nz
 
 
 @njit(cache=True, error_model="numpy")
-def _cylinder_distance(data: np.ndarray, i: int, px: float, py: float, pz: float) -> tuple:
+def _cylinder_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
     """Signed distance (m) and unit gradient for CYLINDER row ``i`` (finite or infinite).
 
     In the meridian half-plane (radial distance rho, axial coordinate s) the solid is the
     rectangle rho <= r, |s| <= half_length, whose exact distance is that of the solid."""
-    ax, ay, az = data[i, 3], data[i, 4], data[i, 5]
-    radius, half_length = data[i, 6], data[i, 7]
-    wx, wy, wz = px - data[i, 0], py - data[i, 1], pz - data[i, 2]
+    ax, ay, az = row[3], row[4], row[5]
+    radius, half_length = row[6], row[7]
+    wx, wy, wz = px - row[0], py - row[1], pz - row[2]
     s = wx * ax + wy * ay + wz * az
     qx, qy, qz = wx - s * ax, wy - s * ay, wz - s * az
     rho = math.sqrt(qx * qx + qy * qy + qz * qz)
@@ -147,16 +171,16 @@ def _cylinder_distance(data: np.ndarray, i: int, px: float, py: float, pz: float
 
 
 @njit(cache=True, error_model="numpy")
-def _box_distance(data: np.ndarray, i: int, px: float, py: float, pz: float) -> tuple:
+def _box_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
     """Exact signed distance (m) and unit gradient for BOX row ``i``.
 
     Outside: distance to the box; inside: minus the distance to the nearest face (ties go to
     the first axis, a zero coordinate to the + face)."""
-    hx, hy, hz = data[i, 3], data[i, 4], data[i, 5]
-    r00, r01, r02 = data[i, 6], data[i, 7], data[i, 8]
-    r10, r11, r12 = data[i, 9], data[i, 10], data[i, 11]
-    r20, r21, r22 = data[i, 12], data[i, 13], data[i, 14]
-    wx, wy, wz = px - data[i, 0], py - data[i, 1], pz - data[i, 2]
+    hx, hy, hz = row[3], row[4], row[5]
+    r00, r01, r02 = row[6], row[7], row[8]
+    r10, r11, r12 = row[9], row[10], row[11]
+    r20, r21, r22 = row[12], row[13], row[14]
+    wx, wy, wz = px - row[0], py - row[1], pz - row[2]
     qx = r00 * wx + r10 * wy + r20 * wz  # box-frame coordinates: R^T w
     qy = r01 * wx + r11 * wy + r21 * wz
     qz = r02 * wx + r12 * wy + r22 * wz
@@ -183,20 +207,20 @@ def _box_distance(data: np.ndarray, i: int, px: float, py: float, pz: float) -> 
 
 
 @njit(cache=True, error_model="numpy")
-def _halfspace_distance(data: np.ndarray, i: int, px: float, py: float, pz: float) -> tuple:
+def _halfspace_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
     """Signed distance (m) to the boundary plane of HALFSPACE row ``i`` and its normal."""
-    nx, ny, nz = data[i, 3], data[i, 4], data[i, 5]
-    d = (px - data[i, 0]) * nx + (py - data[i, 1]) * ny + (pz - data[i, 2]) * nz
+    nx, ny, nz = row[3], row[4], row[5]
+    d = (px - row[0]) * nx + (py - row[1]) * ny + (pz - row[2]) * nz
     return d, nx, ny, nz
 
 
 @njit(cache=True, error_model="numpy")
-def _capsule_distance(data: np.ndarray, i: int, px: float, py: float, pz: float) -> tuple:
+def _capsule_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
     """Signed distance (m) and unit gradient for CAPSULE row ``i``.
 
     On the core segment the gradient is a fixed perpendicular of the segment."""
-    ax, ay, az = data[i, 0], data[i, 1], data[i, 2]
-    ux, uy, uz = data[i, 3] - ax, data[i, 4] - ay, data[i, 5] - az
+    ax, ay, az = row[0], row[1], row[2]
+    ux, uy, uz = row[3] - ax, row[4] - ay, row[5] - az
     wx, wy, wz = px - ax, py - ay, pz - az
     length2 = ux * ux + uy * uy + uz * uz
     t = 0.0
@@ -205,12 +229,12 @@ def _capsule_distance(data: np.ndarray, i: int, px: float, py: float, pz: float)
     vx, vy, vz = wx - t * ux, wy - t * uy, wz - t * uz
     norm = math.sqrt(vx * vx + vy * vy + vz * vz)
     nx, ny, nz = _unit_or_perpendicular(vx, vy, vz, ux, uy, uz)
-    return norm - data[i, 6], nx, ny, nz
+    return norm - row[6], nx, ny, nz
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def distance_to(
-    kinds: np.ndarray, data: np.ndarray, i: int, px: float, py: float, pz: float
+    kinds: np.ndarray, row: tuple, px: float, py: float, pz: float
 ) -> tuple:
     """Exact signed distance (m) from point p (m) to the surface of obstacle ``i``.
 
@@ -221,16 +245,17 @@ def distance_to(
     ``kinds`` (n,), ``data`` (n, 16); an unknown kind gives ``(nan, 1, 0, 0)``.
     """
     kind = kinds[i]
+    row = _row_of(data, i)
     if kind == SPHERE:
-        return _sphere_distance(data, i, px, py, pz)
+        return _sphere_distance(row, px, py, pz)
     if kind == CYLINDER:
-        return _cylinder_distance(data, i, px, py, pz)
+        return _cylinder_distance(row, px, py, pz)
     if kind == BOX:
-        return _box_distance(data, i, px, py, pz)
+        return _box_distance(row, px, py, pz)
     if kind == HALFSPACE:
-        return _halfspace_distance(data, i, px, py, pz)
+        return _halfspace_distance(row, px, py, pz)
     if kind == CAPSULE:
-        return _capsule_distance(data, i, px, py, pz)
+        return _capsule_distance(row, px, py, pz)
     return math.nan, 1.0, 0.0, 0.0
 
 
@@ -271,8 +296,7 @@ def _sphere_entry(
 
 @njit(cache=True, error_model="numpy")
 def _cylinder_ray(
-    data: np.ndarray,
-    i: int,
+    row: tuple,
     ox: float,
     oy: float,
     oz: float,
@@ -282,9 +306,9 @@ def _cylinder_ray(
 ) -> float:
     """Entry distance (m) of the ray into CYLINDER row ``i``: the interval inside the infinite
     side surface (a quadratic) intersected with the slab between the caps."""
-    ax, ay, az = data[i, 3], data[i, 4], data[i, 5]
-    radius, half_length = data[i, 6], data[i, 7]
-    wx, wy, wz = ox - data[i, 0], oy - data[i, 1], oz - data[i, 2]
+    ax, ay, az = row[3], row[4], row[5]
+    radius, half_length = row[6], row[7]
+    wx, wy, wz = ox - row[0], oy - row[1], oz - row[2]
     s0 = wx * ax + wy * ay + wz * az
     sd = dx * ax + dy * ay + dz * az
     px, py, pz = wx - s0 * ax, wy - s0 * ay, wz - s0 * az  # radial part of the origin
@@ -348,8 +372,7 @@ def _slab(o: float, d: float, h: float, t_lo: float, t_hi: float) -> tuple:
 
 @njit(cache=True, error_model="numpy")
 def _box_ray(
-    data: np.ndarray,
-    i: int,
+    row: tuple,
     ox: float,
     oy: float,
     oz: float,
@@ -358,11 +381,11 @@ def _box_ray(
     dz: float,
 ) -> float:
     """Entry distance (m) of the ray into BOX row ``i`` by slabs in the box frame."""
-    hx, hy, hz = data[i, 3], data[i, 4], data[i, 5]
-    r00, r01, r02 = data[i, 6], data[i, 7], data[i, 8]
-    r10, r11, r12 = data[i, 9], data[i, 10], data[i, 11]
-    r20, r21, r22 = data[i, 12], data[i, 13], data[i, 14]
-    wx, wy, wz = ox - data[i, 0], oy - data[i, 1], oz - data[i, 2]
+    hx, hy, hz = row[3], row[4], row[5]
+    r00, r01, r02 = row[6], row[7], row[8]
+    r10, r11, r12 = row[9], row[10], row[11]
+    r20, r21, r22 = row[12], row[13], row[14]
+    wx, wy, wz = ox - row[0], oy - row[1], oz - row[2]
     lox = r00 * wx + r10 * wy + r20 * wz
     loy = r01 * wx + r11 * wy + r21 * wz
     loz = r02 * wx + r12 * wy + r22 * wz
@@ -381,8 +404,7 @@ def _box_ray(
 
 @njit(cache=True, error_model="numpy")
 def _halfspace_ray(
-    data: np.ndarray,
-    i: int,
+    row: tuple,
     ox: float,
     oy: float,
     oz: float,
@@ -391,8 +413,8 @@ def _halfspace_ray(
     dz: float,
 ) -> float:
     """Distance (m) along the ray to the boundary plane of HALFSPACE row ``i``."""
-    nx, ny, nz = data[i, 3], data[i, 4], data[i, 5]
-    height = (ox - data[i, 0]) * nx + (oy - data[i, 1]) * ny + (oz - data[i, 2]) * nz
+    nx, ny, nz = row[3], row[4], row[5]
+    height = (ox - row[0]) * nx + (oy - row[1]) * ny + (oz - row[2]) * nz
     if height <= 0.0:
         return 0.0
     closing = dx * nx + dy * ny + dz * nz
@@ -403,8 +425,7 @@ def _halfspace_ray(
 
 @njit(cache=True, error_model="numpy")
 def _capsule_ray(
-    data: np.ndarray,
-    i: int,
+    row: tuple,
     ox: float,
     oy: float,
     oz: float,
@@ -414,9 +435,9 @@ def _capsule_ray(
 ) -> float:
     """Entry distance (m) of the ray into CAPSULE row ``i``: the first of the side entry (when
     it lands between the end points) and the entries into the two end spheres."""
-    ax, ay, az = data[i, 0], data[i, 1], data[i, 2]
-    bx, by, bz = data[i, 3], data[i, 4], data[i, 5]
-    radius = data[i, 6]
+    ax, ay, az = row[0], row[1], row[2]
+    bx, by, bz = row[3], row[4], row[5]
+    radius = row[6]
     ux, uy, uz = bx - ax, by - ay, bz - az
     wx, wy, wz = ox - ax, oy - ay, oz - az
     length2 = ux * ux + uy * uy + uz * uz
@@ -456,8 +477,7 @@ def _capsule_ray(
 @njit(cache=True, error_model="numpy", inline="always")
 def ray_distance(
     kinds: np.ndarray,
-    data: np.ndarray,
-    i: int,
+    row: tuple,
     ox: float,
     oy: float,
     oz: float,
@@ -473,16 +493,17 @@ def ray_distance(
     plane for a half-space. ``kinds`` (n,), ``data`` (n, 16); an unknown kind never hits.
     """
     kind = kinds[i]
+    row = _row_of(data, i)
     if kind == SPHERE:
-        return _sphere_entry(data[i, 0], data[i, 1], data[i, 2], data[i, 3], ox, oy, oz, dx, dy, dz)
+        return _sphere_entry(row[0], row[1], row[2], row[3], ox, oy, oz, dx, dy, dz)
     if kind == CYLINDER:
-        return _cylinder_ray(data, i, ox, oy, oz, dx, dy, dz)
+        return _cylinder_ray(row, ox, oy, oz, dx, dy, dz)
     if kind == BOX:
-        return _box_ray(data, i, ox, oy, oz, dx, dy, dz)
+        return _box_ray(row, ox, oy, oz, dx, dy, dz)
     if kind == HALFSPACE:
-        return _halfspace_ray(data, i, ox, oy, oz, dx, dy, dz)
+        return _halfspace_ray(row, ox, oy, oz, dx, dy, dz)
     if kind == CAPSULE:
-        return _capsule_ray(data, i, ox, oy, oz, dx, dy, dz)
+        return _capsule_ray(row, ox, oy, oz, dx, dy, dz)
     return math.inf
 
 
