@@ -173,7 +173,7 @@ def test_distance_matches_brute_force_surface_sampling(p, centre, radius, kind):
     assert math.isclose(math.sqrt(nx * nx + ny * ny + nz * nz), 1.0, rel_tol=1e-12)
     # the gradient points from the closest surface point to p: stepping along it adds distance
     step = 1e-3
-    d2 = signed_distance(kind, row, p[0] + step * nx, p[1] + step * ny, p[2] + step * nz)[0]  # noqa: E501
+    d2 = signed_distance(kind, row, p[0] + step * nx, p[1] + step * ny, p[2] + step * nz)[0]
     if abs(d) > 1e-6 and (kind == SPHERE or math.hypot(p[0] - centre[0], p[1] - centre[1]) > 1e-6):
         assert d2 == pytest.approx(d + step, abs=1e-9)
 

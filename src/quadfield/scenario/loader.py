@@ -155,6 +155,9 @@ def _validation_message(exc: ValidationError) -> tuple[str, str]:
         str(p)
         for i, p in enumerate(raw_loc)
         if not (
+            isinstance(p, str) and p.startswith("tuple[")
+        )  # a union member: tuple[float, float]
+        and not (
             p in _UNION_TAGS
             and i > 0
             and (isinstance(raw_loc[i - 1], int) or raw_loc[i - 1] == "reference")

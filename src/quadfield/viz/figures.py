@@ -50,7 +50,7 @@ def obstacle_sections(ax: Any, scenario: Any, plane: str) -> None:
         labels = (
             ("obstacle", "C-obstacle (+ r)", "influence (+ r + ρ_max)") if n == 0 else (None,) * 3
         )
-        styles = (
+        styles: tuple[dict[str, Any], ...] = (
             {"closed": True, "color": "0.55", "alpha": 0.6, "lw": 0},
             {"closed": True, "fill": False, "ls": "--", "color": "0.3", "lw": 0.9},
             {"closed": True, "fill": False, "ls": ":", "color": "0.3", "lw": 0.9},

@@ -57,6 +57,10 @@ def surface_points(kind: int, row: np.ndarray) -> np.ndarray:
     raise ValueError(f"unknown obstacle kind {kind}")
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> float:
+    return float(a[0] * b[1] - a[1] * b[0])
+
+
 def convex_hull(points: np.ndarray) -> np.ndarray:
     """(h, 2) convex hull of (m, 2) points, counter-clockwise (Andrew's monotone chain)."""
     pts = np.unique(np.round(points, 12), axis=0)
@@ -66,7 +70,7 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
     def half(seq: np.ndarray) -> list[np.ndarray]:
         out: list[np.ndarray] = []
         for p in seq:
-            while len(out) >= 2 and np.cross(out[-1] - out[-2], p - out[-2]) <= 0:
+            while len(out) >= 2 and _cross(out[-1] - out[-2], p - out[-2]) <= 0:
                 out.pop()
             out.append(p)
         return out

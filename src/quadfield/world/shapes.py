@@ -18,7 +18,8 @@ obstacle. Lengths are in metres; unused columns are zero. Row layouts by kind co
 The compiled kernels take the whole world and an obstacle index, so loops over obstacles
 create no array views and allocate nothing. ``distance_to``, ``ray_distance``,
 ``bounding_sphere``, ``nearest`` and ``cast_ray`` are inlined into their callers; the per-shape
-kernels behind them are ordinary compiled calls, which keeps the culling loops of ``nearest``
+kernels behind them are ordinary compiled calls that take the row by value (a 16-tuple, so no
+array and no reference count crosses the call), which keeps the culling loops of ``nearest``
 and ``cast_ray`` small and the compile time short. Directions are unit vectors, lengths in m.
 Build rows with the ``row_for_*`` functions (they validate and normalise) and stack them with
 ``world_from_shapes``.
@@ -136,7 +137,7 @@ def _row_of(data: np.ndarray, i: int) -> tuple:
 
 @njit(cache=True, error_model="numpy")
 def _sphere_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
-    """Signed distance (m) and unit gradient for SPHERE row ``i``; +x at the centre."""
+    """Signed distance (m) and unit gradient for a SPHERE row (16-tuple); +x at the centre."""
     wx, wy, wz = px - row[0], py - row[1], pz - row[2]
     norm = math.sqrt(wx * wx + wy * wy + wz * wz)
     nx, ny, nz = _unit_or(wx, wy, wz, 1.0, 0.0, 0.0)
@@ -145,7 +146,7 @@ def _sphere_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
 
 @njit(cache=True, error_model="numpy")
 def _cylinder_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
-    """Signed distance (m) and unit gradient for CYLINDER row ``i`` (finite or infinite).
+    """Signed distance (m) and unit gradient for a CYLINDER row (16-tuple), finite or not.
 
     In the meridian half-plane (radial distance rho, axial coordinate s) the solid is the
     rectangle rho <= r, |s| <= half_length, whose exact distance is that of the solid."""
@@ -172,7 +173,7 @@ def _cylinder_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
 
 @njit(cache=True, error_model="numpy")
 def _box_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
-    """Exact signed distance (m) and unit gradient for BOX row ``i``.
+    """Exact signed distance (m) and unit gradient for a BOX row (16-tuple).
 
     Outside: distance to the box; inside: minus the distance to the nearest face (ties go to
     the first axis, a zero coordinate to the + face)."""
@@ -208,7 +209,7 @@ def _box_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
 
 @njit(cache=True, error_model="numpy")
 def _halfspace_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
-    """Signed distance (m) to the boundary plane of HALFSPACE row ``i`` and its normal."""
+    """Signed distance (m) to the boundary plane of a HALFSPACE row (16-tuple) and its normal."""
     nx, ny, nz = row[3], row[4], row[5]
     d = (px - row[0]) * nx + (py - row[1]) * ny + (pz - row[2]) * nz
     return d, nx, ny, nz
@@ -216,7 +217,7 @@ def _halfspace_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
 
 @njit(cache=True, error_model="numpy")
 def _capsule_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
-    """Signed distance (m) and unit gradient for CAPSULE row ``i``.
+    """Signed distance (m) and unit gradient for a CAPSULE row (16-tuple).
 
     On the core segment the gradient is a fixed perpendicular of the segment."""
     ax, ay, az = row[0], row[1], row[2]
@@ -234,7 +235,7 @@ def _capsule_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
 
 @njit(cache=True, error_model="numpy", inline="always")
 def distance_to(
-    kinds: np.ndarray, row: tuple, px: float, py: float, pz: float
+    kinds: np.ndarray, data: np.ndarray, i: int, px: float, py: float, pz: float
 ) -> tuple:
     """Exact signed distance (m) from point p (m) to the surface of obstacle ``i``.
 
@@ -304,8 +305,8 @@ def _cylinder_ray(
     dy: float,
     dz: float,
 ) -> float:
-    """Entry distance (m) of the ray into CYLINDER row ``i``: the interval inside the infinite
-    side surface (a quadratic) intersected with the slab between the caps."""
+    """Entry distance (m) of the ray into a CYLINDER row (16-tuple): the interval inside the
+    infinite side surface (a quadratic) intersected with the slab between the caps."""
     ax, ay, az = row[3], row[4], row[5]
     radius, half_length = row[6], row[7]
     wx, wy, wz = ox - row[0], oy - row[1], oz - row[2]
@@ -380,7 +381,7 @@ def _box_ray(
     dy: float,
     dz: float,
 ) -> float:
-    """Entry distance (m) of the ray into BOX row ``i`` by slabs in the box frame."""
+    """Entry distance (m) of the ray into a BOX row (16-tuple) by slabs in the box frame."""
     hx, hy, hz = row[3], row[4], row[5]
     r00, r01, r02 = row[6], row[7], row[8]
     r10, r11, r12 = row[9], row[10], row[11]
@@ -412,7 +413,7 @@ def _halfspace_ray(
     dy: float,
     dz: float,
 ) -> float:
-    """Distance (m) along the ray to the boundary plane of HALFSPACE row ``i``."""
+    """Distance (m) along the ray to the boundary plane of a HALFSPACE row (16-tuple)."""
     nx, ny, nz = row[3], row[4], row[5]
     height = (ox - row[0]) * nx + (oy - row[1]) * ny + (oz - row[2]) * nz
     if height <= 0.0:
@@ -433,8 +434,8 @@ def _capsule_ray(
     dy: float,
     dz: float,
 ) -> float:
-    """Entry distance (m) of the ray into CAPSULE row ``i``: the first of the side entry (when
-    it lands between the end points) and the entries into the two end spheres."""
+    """Entry distance (m) of the ray into a CAPSULE row (16-tuple): the first of the side entry
+    (when it lands between the end points) and the entries into the two end spheres."""
     ax, ay, az = row[0], row[1], row[2]
     bx, by, bz = row[3], row[4], row[5]
     radius = row[6]
@@ -477,7 +478,8 @@ def _capsule_ray(
 @njit(cache=True, error_model="numpy", inline="always")
 def ray_distance(
     kinds: np.ndarray,
-    row: tuple,
+    data: np.ndarray,
+    i: int,
     ox: float,
     oy: float,
     oz: float,
