@@ -132,7 +132,7 @@ PLANT_MARKERS = (ModelPlant, ChainPlant)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def field_guidance(t, outs, goal, kinds, data, gains, ref, gains_c, refbuf, sense) -> tuple:
+def field_guidance(t, outs, goal, kinds, data, gains, ref, gains_c, refbuf, sense, want) -> tuple:
     """Potential-field guidance, eqs. (32)–(33), exact sensing: (v1, v2, v3 (m/s^4), v4
     (rad/s^2), rho (m), rho as sensed (m) = rho)."""
     v1, v2, v3, v4, rho = field_command(outs, goal, kinds, data, gains)
@@ -140,7 +140,9 @@ def field_guidance(t, outs, goal, kinds, data, gains, ref, gains_c, refbuf, sens
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def tracking_guidance(t, outs, goal, kinds, data, gains, ref, gains_c, refbuf, sense) -> tuple:
+def tracking_guidance(
+    t, outs, goal, kinds, data, gains, ref, gains_c, refbuf, sense, want
+) -> tuple:
     """Tracking guidance, eq. (21), and the clearance: (v1, v2, v3, v4, rho (m), rho (m))."""
     v1, v2, v3, v4 = _tracking_command(t, outs, ref, gains_c, refbuf)
     _, d, _, _, _ = nearest(kinds, data, outs[0, 0], outs[1, 0], outs[2, 0])
@@ -148,16 +150,21 @@ def tracking_guidance(t, outs, goal, kinds, data, gains, ref, gains_c, refbuf, s
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def laser_field_guidance(t, outs, goal, kinds, data, gains, ref, gains_c, refbuf, sense) -> tuple:
+def laser_field_guidance(
+    t, outs, goal, kinds, data, gains, ref, gains_c, refbuf, sense, want
+) -> tuple:
     """Potential-field guidance fed by the held scan ``sense`` = [rho_real (m), grad (3)]:
-    (v1, v2, v3 (m/s^4), v4 (rad/s^2), true rho (m), sensed rho (m))."""
+    (v1, v2, v3 (m/s^4), v4 (rad/s^2), true rho (m), sensed rho (m)). The true rho is only
+    needed where it is recorded (``want``); elsewhere it is not computed (NaN)."""
     rho_est = sense[0] - gains.radius_m
     mag = khatib_magnitude(rho_est, gains)
     v1, v2, v3, v4 = field_command_from(
         outs, goal, gains, mag * sense[1], mag * sense[2], mag * sense[3]
     )
-    _, d, _, _, _ = nearest(kinds, data, outs[0, 0], outs[1, 0], outs[2, 0])
-    return v1, v2, v3, v4, d - gains.radius_m, rho_est
+    rho = np.nan
+    if want:
+        rho = nearest(kinds, data, outs[0, 0], outs[1, 0], outs[2, 0])[1] - gains.radius_m
+    return v1, v2, v3, v4, rho, rho_est
 
 
 @njit(cache=True, error_model="numpy")
@@ -211,7 +218,7 @@ def assemble_rhs(plant_code: int, guidance_code: int):
             tr = attitude_trig(xs[S.PHI], xs[S.THETA], xs[S.PSI])
             output_derivatives_trig(xs, tr, vp, outs)
             v1, v2, v3, v4, rho, rho_est = guide(
-                t, outs, goal, kinds, data, gains, ref, gains_c, refbuf, sense
+                t, outs, goal, kinds, data, gains, ref, gains_c, refbuf, sense, want_inputs
             )
             status = singularity_trig(xs, tr, cfg.min_thrust_N, cfg.min_cos)
             if status != FL_OK:
@@ -251,7 +258,7 @@ def assemble_rhs(plant_code: int, guidance_code: int):
     ):
         _outputs_from_chain(xs, outs)
         v1, v2, v3, v4, rho, rho_est = guide(
-            t, outs, goal, kinds, data, gains, ref, gains_c, refbuf, sense
+            t, outs, goal, kinds, data, gains, ref, gains_c, refbuf, sense, want_inputs
         )
         for i in range(9):
             out[S.C_POS + i] = xs[S.C_VEL + i]
@@ -351,6 +358,29 @@ def _closed_loop_rhs_compiled(
     )
 
 
+@njit(cache=True, error_model="numpy")
+def _scan_step(k, x, xm, dirs_B, kinds, data, lp, ranges, sense, scan_log, n_scans) -> int:
+    """One scan at step ``k`` from position x[:3] and the attitude in ``xm``: the estimate into
+    ``sense``, the scan into ``scan_log`` when it is one to keep. Returns the scans logged.
+    Not inlined: it runs only every ``lp.scan_every`` steps."""
+    tr = attitude_trig(xm[S.PHI], xm[S.THETA], xm[S.PSI])
+    scan(x[0], x[1], x[2], tr, dirs_B, kinds, data, lp, ranges)
+    rho_real, gx, gy, gz = nearest_return(ranges, dirs_B, tr, lp)
+    sense[0], sense[1], sense[2], sense[3] = rho_real, gx, gy, gz
+    scan_index = k // lp.scan_every
+    if scan_index % lp.keep_every == 0:
+        slot = scan_index // lp.keep_every
+        if slot < scan_log.shape[0]:
+            scan_log[slot, 0] = k * lp.dt_s
+            for i in range(3):
+                scan_log[slot, 1 + i] = x[i]
+                scan_log[slot, 4 + i] = xm[S.PHI + i]
+            for j in range(ranges.shape[0]):
+                scan_log[slot, 7 + j] = ranges[j]
+            n_scans = slot + 1
+    return n_scans
+
+
 def _sensing_update_laser(plant_code: int):
     """The laser stage for one plant: scan when due, hold the estimate in ``sense``."""
 
@@ -366,22 +396,7 @@ def _sensing_update_laser(plant_code: int):
                 xm[i] = x[i]
         else:
             _model_view_of_chain(x, vp, xm)
-        tr = attitude_trig(xm[S.PHI], xm[S.THETA], xm[S.PSI])
-        scan(x[0], x[1], x[2], tr, dirs_B, kinds, data, lp, ranges)
-        rho_real, gx, gy, gz = nearest_return(ranges, dirs_B, tr, lp)
-        sense[0], sense[1], sense[2], sense[3] = rho_real, gx, gy, gz
-        scan_index = k // lp.scan_every
-        if scan_index % lp.keep_every == 0:
-            slot = scan_index // lp.keep_every
-            if slot < scan_log.shape[0]:
-                scan_log[slot, 0] = k * lp.dt_s
-                for i in range(3):
-                    scan_log[slot, 1 + i] = x[i]
-                    scan_log[slot, 4 + i] = xm[S.PHI + i]
-                for j in range(ranges.shape[0]):
-                    scan_log[slot, 7 + j] = ranges[j]
-                n_scans = slot + 1
-        return n_scans
+        return _scan_step(k, x, xm, dirs_B, kinds, data, lp, ranges, sense, scan_log, n_scans)
 
     return update
 
