@@ -54,8 +54,11 @@ TARGETS = {
     "sim_report_sim1_60s_s": 0.050,
     "cli_run_warm_s": 1.5,
     "cli_run_peak_rss_mb": 300.0,
+    "laser_cost_ratio_ring": 2.0,
 }
 """Upper bounds from the project's issues (pass when the median is at or below)."""
+MIN_RAY_TESTS_PER_S = 20e6
+"""Lower bound on ray-obstacle tests per second on one core (issue target)."""
 
 PEERS = [
     {
@@ -146,6 +149,84 @@ def _worker_sim(repeat: int) -> None:
             "rows_nbytes": rows.nbytes,
         }
     )
+
+
+def _worker_world(repeat: int) -> None:
+    """Ray casting throughput and the cost of laser sensing in the loop (one CPU)."""
+    cpu = _pin_one_cpu()
+    import numpy as np
+    from numba import njit
+
+    import quadfield
+    from quadfield.sensors.laser import ray_directions_B
+    from quadfield.world import shapes
+
+    @njit(cache=False)
+    def scan_all(kinds, data, dirs, ox, oy, oz, max_range, exhaustive):  # pragma: no cover
+        hits = 0
+        for j in range(dirs.shape[0]):
+            if exhaustive:
+                for i in range(kinds.shape[0]):
+                    t = shapes.ray_distance(
+                        kinds, data, i, ox, oy, oz, dirs[j, 0], dirs[j, 1], dirs[j, 2]
+                    )
+                    if t <= max_range:
+                        hits += 1
+            else:
+                t, _ = shapes.cast_ray(
+                    kinds, data, ox, oy, oz, dirs[j, 0], dirs[j, 1], dirs[j, 2], max_range
+                )
+                if t <= max_range:
+                    hits += 1
+        return hits
+
+    rng = np.random.default_rng(7)
+    dirs = ray_directions_B(360, 16, 2 * np.pi, np.pi / 2)
+    throughput: dict[str, dict[str, list[float]]] = {}
+    for n in (10, 100, 1000):
+        rows = []
+        for _ in range(n):
+            kind = rng.integers(0, 3)
+            c = rng.uniform(-50, 50, 3)
+            if kind == 0:
+                rows.append(shapes.row_for_sphere(c, rng.uniform(0.2, 2.0)))
+            elif kind == 1:
+                axis = rng.normal(size=3)
+                rows.append(
+                    shapes.row_for_cylinder(c, axis, rng.uniform(0.2, 1.0), rng.uniform(0.5, 3.0))
+                )
+            else:
+                q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+                q *= np.sign(np.linalg.det(q))
+                rows.append(shapes.row_for_box(c, rng.uniform(0.2, 2.0, 3), q))
+        kinds, data = shapes.world_from_shapes(rows)
+        per = {}
+        for label, exhaustive in (("culled", False), ("exhaustive", True)):
+            scan_all(kinds, data, dirs, 0.0, 0.0, 0.0, 30.0, exhaustive)
+            samples = []
+            for _ in range(repeat):
+                t = time.perf_counter()
+                scan_all(kinds, data, dirs, 0.0, 0.0, 0.0, 30.0, exhaustive)
+                samples.append(dirs.shape[0] * n / (time.perf_counter() - t))
+            per[label] = samples
+        throughput[str(n)] = per
+
+    costs: dict[str, list[float]] = {}
+    variants = {
+        "exact": [],
+        "ring": ['sensing="laser"'],
+        "authors": ['sensing="laser"', 'laser.preset="authors"'],
+    }
+    scenarios = {k: quadfield.load_scenario("report-sim3", v) for k, v in variants.items()}
+    for sc in scenarios.values():
+        quadfield.simulate(sc)
+    for _ in range(repeat):
+        for key, sc in scenarios.items():
+            gc.collect()
+            t = time.perf_counter()
+            quadfield.simulate(sc)
+            costs.setdefault(key, []).append(time.perf_counter() - t)
+    _emit({"pinned_cpu": cpu, "throughput": throughput, "costs": costs, "rays": int(dirs.shape[0])})
 
 
 # --------------------------------------------------------------------------------------------
@@ -250,8 +331,15 @@ def peak_rss_mb(cli: list[str], cache_dir: Path) -> float:
     return info["ru_maxrss"] * scale / 2**20
 
 
-def summary(samples: list[float], unit: str, target: float | None = None, note: str = "") -> dict:
-    """Median, min, max of ``samples`` and the target verdict (median <= target)."""
+def summary(
+    samples: list[float],
+    unit: str,
+    target: float | None = None,
+    note: str = "",
+    at_least: float | None = None,
+) -> dict:
+    """Median, min, max of ``samples`` and the target verdict (median <= target, or median >=
+    at_least for a throughput)."""
     row: dict[str, Any] = {"unit": unit, "n": len(samples), "note": note}
     if samples:
         row.update(
@@ -264,6 +352,9 @@ def summary(samples: list[float], unit: str, target: float | None = None, note: 
         row.update(median=None, min=None, max=None, samples=[])
     row["target_max"] = target
     row["pass"] = None if target is None or not samples else row["median"] <= target
+    row["target_min"] = at_least
+    if at_least is not None and samples:
+        row["pass"] = row["median"] >= at_least
     return row
 
 
@@ -364,7 +455,7 @@ def measure(args: argparse.Namespace, console: Any) -> dict[str, Any]:
         "warm_cache_dir": str(warm_cache),
     }
     repeat, cold = args.repeat, args.cold_repeat
-    progress = Progress(console, total=7)
+    progress = Progress(console, total=8)
     RESULTS.mkdir(parents=True, exist_ok=True)
 
     def guarded(name: str, unit: str, fn: Any) -> None:
@@ -427,7 +518,7 @@ def measure(args: argparse.Namespace, console: Any) -> dict[str, Any]:
             note = f"{n_steps} steps, {status}"
             if status != "completed":
                 console.print(f"[yellow]  warning: {name} run ended as {status}[/]")
-            rows[name] = summary(info["samples"][plant], "s", TARGETS[name], note)
+            rows[name] = summary(info["samples"][plant], "s", TARGETS.get(name), note)
         s = info["samples"]["model"]
         rows["realtime_factor"] = summary(
             [duration / x for x in s], "x", note=f"{duration:g} s / median"
@@ -491,6 +582,32 @@ def measure(args: argparse.Namespace, console: Any) -> dict[str, Any]:
         )
 
     guarded("cli_run_peak_rss_mb", "MiB", do_rss)
+
+    # 7. worlds and sensing
+    progress.step(f"rays_per_s_*: a 360 x 16 scan against 10, 100, 1000 obstacles, x{repeat}")
+
+    def do_world() -> None:
+        info = run_worker("world", warm_cache, "--repeat", str(repeat))
+        for n, per in info["throughput"].items():
+            rows[f"ray_tests_per_s_{n}_obstacles"] = summary(
+                per["culled"],
+                "1/s",
+                note=f"{info['rays']} rays x {n}, culled",
+                at_least=MIN_RAY_TESTS_PER_S,
+            )
+            rows[f"ray_tests_per_s_{n}_obstacles_exhaustive"] = summary(
+                per["exhaustive"], "1/s", note="every pair tested"
+            )
+        exact = sorted(info["costs"]["exact"])[len(info["costs"]["exact"]) // 2]
+        for key, note in (("ring", "360-ray ring, 10 Hz"), ("authors", "45 x 90 block, 10 Hz")):
+            rows[f"laser_cost_ratio_{key}"] = summary(
+                [c / exact for c in info["costs"][key]],
+                "x",
+                TARGETS["laser_cost_ratio_ring"] if key == "ring" else None,
+                f"report-sim3, {note}, vs exact",
+            )
+
+    guarded("ray_tests_per_s_10_obstacles", "1/s", do_world)
     progress.step("done")
     return {"rows": rows, "extra": extra}
 
@@ -508,6 +625,14 @@ ORDER = [
     "cli_run_warm_no_figures_s",
     "cli_run_peak_rss_mb",
     "stored_rows_bytes",
+    "ray_tests_per_s_10_obstacles",
+    "ray_tests_per_s_10_obstacles_exhaustive",
+    "ray_tests_per_s_100_obstacles",
+    "ray_tests_per_s_100_obstacles_exhaustive",
+    "ray_tests_per_s_1000_obstacles",
+    "ray_tests_per_s_1000_obstacles_exhaustive",
+    "laser_cost_ratio_ring",
+    "laser_cost_ratio_authors",
 ]
 
 
@@ -554,6 +679,8 @@ def render(report: dict[str, Any], console: Any) -> None:
         r = rows[name]
         unit = r["unit"]
         target = "—" if r["target_max"] is None else "≤ " + fmt(r["target_max"], unit)
+        if r.get("target_min") is not None:
+            target = "≥ " + fmt(r["target_min"], unit)
         verdict = {True: "[green]pass[/]", False: "[red]fail[/]", None: ""}[r["pass"]]
         median = fmt(r["median"], unit)
         table.add_row(
@@ -602,7 +729,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         help="samples per cold-compile row (default 1, 0 with --quick)",
     )
     p.add_argument("--json", type=Path, default=RESULTS / "latest.json", help="JSON output path")
-    p.add_argument("--worker", choices=("first", "sim"), help=argparse.SUPPRESS)
+    p.add_argument("--worker", choices=("first", "sim", "world"), help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.repeat is None:
         args.repeat = 3 if args.quick else 7
@@ -646,6 +773,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.worker == "sim":
         _worker_sim(args.repeat)
+        return 0
+    if args.worker == "world":
+        _worker_world(args.repeat)
         return 0
 
     from rich.console import Console
