@@ -7,6 +7,7 @@ problem, and exits with code 2; no traceback.
 from __future__ import annotations
 
 import sys
+import tomllib
 from pathlib import Path
 from typing import Annotated, NoReturn
 
@@ -201,7 +202,7 @@ def world(
 ) -> None:
     """Print a generated world (or an imported RotorPy world) as a scenario TOML that `run` accepts."""
     from quadfield.scenario import toml_writer
-    from quadfield.scenario.loader import load_scenario, parse_value
+    from quadfield.scenario.loader import parse_value, scenario_from_dict
     from quadfield.world import generators
 
     if name is None:
@@ -229,15 +230,7 @@ def world(
                 if given is not None:
                     data[key]["position_m"] = _vector(given, f"--{key}")
         text = toml_writer.dumps(data)
-        # what is printed must load: check it as `run` would
-        import tempfile
-
-        with tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False) as f:
-            f.write(text)
-        try:
-            load_scenario(f.name)
-        finally:
-            Path(f.name).unlink(missing_ok=True)
+        scenario_from_dict(tomllib.loads(text), f"world '{name}'")  # what is printed must load
     except InputError as exc:
         _fail(exc)
     except ValueError as exc:

@@ -409,6 +409,13 @@ def load_scenario(
     raw = copy.deepcopy(raw)
     for assignment in overrides:
         apply_override(raw, assignment, where)
+    return scenario_from_dict(raw, where)
+
+
+def scenario_from_dict(raw: dict[str, Any], where: str) -> Scenario:
+    """Validate a scenario given as a plain dict (as read from TOML); ``where`` names it in
+    errors. Raises InputError like ``load_scenario``."""
+    raw = dict(raw)
     laser = raw.get("laser")
     if isinstance(laser, dict) and laser.get("preset") == "authors":
         raw["laser"] = {**AUTHORS_LASER, **laser}

@@ -1,0 +1,127 @@
+"""`quadfield world` end to end, and the figures of a laser run."""
+
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+import quadfield
+from quadfield.viz.figures import draw_run_figures
+
+DATA = Path(__file__).parent.parent / "data"
+
+
+def cli(*args):
+    exe = Path(sys.executable).with_name("quadfield")
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "quadfield.cli"]
+    return subprocess.run([*cmd, *args], capture_output=True, text=True, timeout=300)
+
+
+def test_world_lists_the_generators():
+    proc = cli("world")
+    assert proc.returncode == 0
+    for name in (
+        "poisson_forest",
+        "random_spheres",
+        "concave_trap",
+        "narrow_passage",
+        "goal_near_obstacle",
+    ):
+        assert name in proc.stdout
+
+
+@pytest.mark.parametrize("name", ["poisson_forest", "concave_trap", "narrow_passage"])
+def test_world_prints_a_scenario_run_accepts(tmp_path, name):
+    proc = cli("world", name, "--seed", "4", "--duration", "2")
+    assert proc.returncode == 0, proc.stderr
+    path = tmp_path / "w.toml"
+    path.write_text(proc.stdout)
+    again = cli("world", name, "--seed", "4", "--duration", "2")
+    assert again.stdout == proc.stdout, "the same seed must give the same world"
+    scenario = quadfield.load_scenario(path)
+    assert scenario.duration_s == 2.0 and scenario.obstacles
+    run = cli("run", str(path), "--no-figures", "--out", str(tmp_path / "out"))
+    assert run.returncode == 0, run.stderr
+
+
+def test_world_params_and_positions(tmp_path):
+    proc = cli("world", "poisson_forest", "--param", "density_per_m2=0.02", "--goal", "[25, 10, 7]")
+    assert proc.returncode == 0, proc.stderr
+    data = tomllib.loads(proc.stdout)
+    assert data["goal"]["position_m"] == [25.0, 10.0, 7.0]
+
+
+def test_world_imports_a_rotorpy_file(tmp_path):
+    proc = cli(
+        "world",
+        str(DATA / "rotorpy_small.json"),
+        "--start",
+        "[-1.5, 0.5, 2.5]",
+        "--goal",
+        "[7.5, 3, 2]",
+    )
+    assert proc.returncode == 0, proc.stderr
+    data = tomllib.loads(proc.stdout)
+    assert data["obstacles"] and all(o["type"] == "box" for o in data["obstacles"])
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (("world", "no_such_world"), "no such generator"),
+        (("world", "poisson_forest", "--param", "density_per_m2=-1"), "density_per_m2"),
+        (("world", "poisson_forest", "--param", "nonsense"), "key=value"),
+        (("world", "poisson_forest", "--goal", "[1, 2]"), "--goal"),
+        (("world", str(DATA / "rotorpy_small.json")), "--start"),
+        (
+            (
+                "world",
+                str(DATA / "rotorpy_bad_length.json"),
+                "--start",
+                "[0,0,0]",
+                "--goal",
+                "[1,1,1]",
+            ),
+            "extents",
+        ),
+    ],
+)
+def test_world_bad_input_is_one_line_exit_2(args, needle):
+    proc = cli(*args)
+    assert proc.returncode == 2
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and needle in lines[0], proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_laser_run_draws_the_scan_figures(tmp_path):
+    scenario = quadfield.load_scenario(
+        "report-sim1", ['sensing="laser"', "duration_s=12", "laser.keep_scans=20"]
+    )
+    result = quadfield.simulate(scenario)
+    assert result.scans is not None and len(result.scans.t) >= 10
+    names = sorted(p.name for p in draw_run_figures(result, tmp_path))
+    assert names == sorted(
+        ["xy.png", "xz_yz.png", "outputs.png", "scans.png", "scan_polar.png", "clearance.png"]
+    )
+    for name in names:
+        assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_every_shape_is_drawn(tmp_path):
+    scenario = quadfield.load_scenario(
+        "report-sim1",
+        [
+            "duration_s=1",
+            'obstacles=[{type="box", center_m=[3, 5, 7], size_m=[1, 2, 3], yaw_rad=0.4},'
+            ' {type="capsule", a_m=[6, 1, 6], b_m=[6, 3, 8], radius_m=0.4},'
+            ' {type="cylinder", center_m=[1, 5, 7], radius_m=0.3, axis=[1, 1, 0], length_m=2},'
+            ' {type="halfspace", point_m=[0, 0, 0], normal=[0, 0, 1]},'
+            ' {type="halfspace", point_m=[0, 12, 0], normal=[0, -1, 0]},'
+            ' {type="sphere", center_m=[5, 5, 9], radius_m=0.5}]',
+        ],
+    )
+    paths = draw_run_figures(quadfield.simulate(scenario), tmp_path)
+    assert len(paths) == 3 and all(p.stat().st_size > 10_000 for p in paths)
