@@ -20,7 +20,14 @@ from quadfield.vehicles import VehicleParams, load_preset  # noqa: E402
 
 __version__ = "0.1.0"
 
-_PLOTS = ("plot_outputs", "plot_xy", "plot_xz_yz")
+_PLOTS = (
+    "plot_clearance",
+    "plot_outputs",
+    "plot_scan_polar",
+    "plot_scans_xy",
+    "plot_xy",
+    "plot_xz_yz",
+)
 
 
 def __getattr__(name: str):  # plotting pulls in matplotlib: import it only when asked
@@ -40,7 +47,10 @@ __all__ = [
     "builtin_names",
     "load_preset",
     "load_scenario",
+    "plot_clearance",
     "plot_outputs",
+    "plot_scan_polar",
+    "plot_scans_xy",
     "plot_xy",
     "plot_xz_yz",
     "read_csv",
