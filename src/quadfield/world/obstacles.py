@@ -17,6 +17,7 @@ from quadfield.world.shapes import (
     CAPSULE,
     CYLINDER,
     HALFSPACE,
+    KIND_NAMES,
     ROW,
     SPHERE,
     cast_ray,
@@ -28,14 +29,6 @@ from quadfield.world.shapes import (
     row_for_halfspace,
     row_for_sphere,
 )
-
-KIND_NAMES = {
-    SPHERE: "sphere",
-    CYLINDER: "cylinder",
-    BOX: "box",
-    HALFSPACE: "halfspace",
-    CAPSULE: "capsule",
-}
 
 __all__ = [
     "BOX",
