@@ -393,11 +393,6 @@ def _check_laser(scenario: Scenario, where: str) -> None:
         raise InputError(where, "laser.horizontal_rays", "more than 1e6 rays per scan")
 
 
-def obstacle_arrays(obstacles: list[Any]) -> tuple[np.ndarray, np.ndarray]:
-    """Scenario obstacles as the loop's ``(kinds, data)`` arrays (see ``world.obstacles``)."""
-    return world_arrays(obstacles)
-
-
 def load_scenario(
     name_or_path: str | Path, overrides: list[str] | tuple[str, ...] = ()
 ) -> Scenario:

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from quadfield.sim.signals import TRAJECTORY_COLUMNS, UNITS
+from quadfield.sim.signals import TRAJECTORY_COLUMNS
 
 _INDEX = {name: i for i, name in enumerate(TRAJECTORY_COLUMNS)}
 
@@ -104,11 +104,6 @@ def json_safe(value: Any) -> Any:
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
-
-
-def units(name: str) -> str:
-    """SI unit of a trajectory column."""
-    return UNITS[name]
 
 
 def atomic_write(path: Path, write: Any, binary: bool = False) -> Path:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from quadfield.errors import InputError
-from quadfield.scenario.loader import field_gains, obstacle_arrays, vehicle_params
+from quadfield.scenario.loader import field_gains, vehicle_params
 from quadfield.scenario.schema import Scenario
 from quadfield.sim import signals as G
 from quadfield.sim.build import (
@@ -19,6 +19,7 @@ from quadfield.sim.build import (
 from quadfield.sim.loop import run_loop
 from quadfield.sim.metrics import compute_metrics
 from quadfield.sim.result import Result, ScanLog
+from quadfield.world.obstacles import world_arrays
 
 
 def simulate(scenario: Scenario, plant: str = "model") -> Result:
@@ -34,7 +35,7 @@ def simulate(scenario: Scenario, plant: str = "model") -> Result:
         )
     vp = vehicle_params(scenario, f"scenario '{scenario.name}'")
     cfg = loop_config(scenario)
-    kinds, data = obstacle_arrays(scenario.obstacles)
+    kinds, data = world_arrays(scenario.obstacles)
     ref, gains_c = tracking_arrays(scenario)
     goal = np.array([*scenario.goal.position_m, scenario.goal.yaw_rad])
     n_out = cfg.n_steps // cfg.output_every + 1
