@@ -23,7 +23,7 @@ from quadfield.control.feedback_linearization import (
     output_derivatives_trig,
     singularity_trig,
 )
-from quadfield.control.references import evaluate_reference
+from quadfield.control.references import Reference, evaluate_reference
 from quadfield.model import state as S
 from quadfield.model.allocation import forces_from_inputs
 from quadfield.model.dynamics import plant_derivative_trig
@@ -32,6 +32,7 @@ from quadfield.model.frames import attitude_trig, wrap_angle
 from quadfield.navigation.potential import field_command, field_command_from, khatib_magnitude
 from quadfield.sensors.laser import nearest_return, scan, seed_random
 from quadfield.sim import signals as G
+from quadfield.sim.borrow import borrowed, keep_alive
 from quadfield.sim.integrators import rk4_combine, rk4_stage_offset, rk4_stage_state
 from quadfield.world.shapes import nearest
 
@@ -81,19 +82,25 @@ def _outputs_from_chain(xs: np.ndarray, outs: np.ndarray) -> None:
     outs[3, 3] = 0.0
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _tracking_axis(i, outs, gains_c, refbuf) -> float:
+    """Eq. (21) for position axis i: the reference snap plus the weighted errors (m/s^4)."""
+    acc = refbuf[i, 4]
+    for j in range(4):
+        acc += gains_c[i, j] * (refbuf[i, j] - outs[i, j])
+    return acc
+
+
 @njit(cache=True, error_model="numpy")
 def _tracking_command(t, outs, ref, gains_c, refbuf) -> tuple:
     """Eq. (21): v_i = y_id^(r) + sum_j c_j e_i^(j), e = y_d - y."""
     evaluate_reference(ref.kind, ref.breaks_s, ref.coeffs, ref.circle, t, refbuf)
-    v = np.empty(4)
-    for i in range(3):
-        acc = refbuf[i, 4]
-        for j in range(4):
-            acc += gains_c[i, j] * (refbuf[i, j] - outs[i, j])
-        v[i] = acc
+    v1 = _tracking_axis(0, outs, gains_c, refbuf)
+    v2 = _tracking_axis(1, outs, gains_c, refbuf)
+    v3 = _tracking_axis(2, outs, gains_c, refbuf)
     e_psi = wrap_angle(refbuf[3, 0] - outs[3, 0])
-    v[3] = refbuf[3, 2] + gains_c[3, 0] * e_psi + gains_c[3, 1] * (refbuf[3, 1] - outs[3, 1])
-    return v[0], v[1], v[2], v[3]
+    v4 = refbuf[3, 2] + gains_c[3, 0] * e_psi + gains_c[3, 1] * (refbuf[3, 1] - outs[3, 1])
+    return v1, v2, v3, v4
 
 
 class ModelPlant(NamedTuple):
@@ -517,14 +524,28 @@ def run_loop(
     singularity or divergence stops the run at once.
     """
     n = x0.shape[0]
-    x = x0.copy()
-    xn = np.empty(n)
-    stage_x = np.empty(n)
-    deriv = np.empty(n)
-    K = np.empty((4, n))  # the RK4 slopes k1..k4, one row per stage
-    outs, refbuf, xm = np.zeros((4, 4)), np.zeros((4, 5)), np.zeros(S.N_EXTENDED)
-    sense = np.array([np.inf, 0.0, 0.0, 0.0])  # held scan estimate: rho_real (m), grad (3)
-    ranges = np.empty(dirs_B.shape[0])
+    n_rays = dirs_B.shape[0]
+    # One buffer owns the scratch memory, kept alive to the end; the loop works on borrowed
+    # views of it and of the arrays it was passed, so its stages count no references.
+    work = np.zeros(8 * n + 16 + 20 + S.N_EXTENDED + 4 + n_rays)
+    x = borrowed(work[0:n])
+    xn = borrowed(work[n : 2 * n])
+    stage_x = borrowed(work[2 * n : 3 * n])
+    deriv = borrowed(work[3 * n : 4 * n])
+    K = borrowed(work[4 * n : 8 * n].reshape((4, n)))  # the RK4 slopes k1..k4, one per row
+    at = 8 * n
+    outs = borrowed(work[at : at + 16].reshape((4, 4)))
+    refbuf = borrowed(work[at + 16 : at + 36].reshape((4, 5)))
+    at += 36
+    xm = borrowed(work[at : at + S.N_EXTENDED])
+    at += S.N_EXTENDED
+    sense = borrowed(work[at : at + 4])  # held scan estimate: rho_real (m), grad (3)
+    ranges = borrowed(work[at + 4 : at + 4 + n_rays])
+    x[:] = x0
+    sense[0] = np.inf
+    kinds, data, rows, metrics = borrowed(kinds), borrowed(data), borrowed(rows), borrowed(metrics)
+    dirs_B, scan_log, gains_c = borrowed(dirs_B), borrowed(scan_log), borrowed(gains_c)
+    ref = Reference(ref.kind, borrowed(ref.breaks_s), borrowed(ref.coeffs), borrowed(ref.circle))
     n_scans = 0
     dt = cfg.dt_s
 
@@ -618,4 +639,5 @@ def run_loop(
         k += 1
     if status == STATUS_COMPLETED and not math.isnan(metrics[G.M_COLLISION_T]):
         status = STATUS_COLLIDED
+    keep_alive(work)
     return n_rows, status, t, n_scans
