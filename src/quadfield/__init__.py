@@ -9,33 +9,67 @@ The public API::
     quadfield.plot_xy(result)
 """
 
+from importlib import import_module
+from typing import TYPE_CHECKING, Any
+
 from quadfield import _jit_cache
 
 _jit_cache.configure()  # before any kernel is defined
 
-from quadfield.errors import InputError  # noqa: E402
-from quadfield.scenario import Scenario, builtin_names, load_scenario, scenario_to_toml  # noqa: E402
-from quadfield.sim import Result, read_csv, simulate  # noqa: E402
-from quadfield.vehicles import VehicleParams, load_preset  # noqa: E402
+if TYPE_CHECKING:
+    from quadfield.errors import InputError
+    from quadfield.scenario import Scenario, builtin_names, load_scenario, scenario_to_toml
+    from quadfield.sim import Result, read_csv, simulate
+    from quadfield.vehicles import VehicleParams, load_preset
+    from quadfield.viz.figures import (
+        plot_clearance,
+        plot_outputs,
+        plot_scan_polar,
+        plot_scans_xy,
+        plot_xy,
+        plot_xz_yz,
+    )
 
 __version__ = "0.1.0"
 
-_PLOTS = (
-    "plot_clearance",
-    "plot_outputs",
-    "plot_scan_polar",
-    "plot_scans_xy",
-    "plot_xy",
-    "plot_xz_yz",
-)
+_HOMES = {
+    "InputError": "quadfield.errors",
+    "Scenario": "quadfield.scenario",
+    "builtin_names": "quadfield.scenario",
+    "load_scenario": "quadfield.scenario",
+    "scenario_to_toml": "quadfield.scenario",
+    "Result": "quadfield.sim",
+    "read_csv": "quadfield.sim",
+    "simulate": "quadfield.sim",
+    "VehicleParams": "quadfield.vehicles",
+    "load_preset": "quadfield.vehicles",
+    **{
+        name: "quadfield.viz.figures"
+        for name in (
+            "plot_clearance",
+            "plot_outputs",
+            "plot_scan_polar",
+            "plot_scans_xy",
+            "plot_xy",
+            "plot_xz_yz",
+        )
+    },
+}
+"""Where each public name lives. They are imported on first use, so ``import quadfield`` (and
+the command line) starts without loading the compiler, the validation or matplotlib."""
 
 
-def __getattr__(name: str):  # plotting pulls in matplotlib: import it only when asked
-    if name in _PLOTS:
-        from quadfield.viz import figures
+def __getattr__(name: str) -> Any:
+    home = _HOMES.get(name)
+    if home is None:
+        raise AttributeError(f"module 'quadfield' has no attribute {name!r}")
+    value = getattr(import_module(home), name)
+    globals()[name] = value
+    return value
 
-        return getattr(figures, name)
-    raise AttributeError(f"module 'quadfield' has no attribute {name!r}")
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_HOMES])
 
 
 __all__ = [

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import sys
 from pathlib import Path
 
 
@@ -23,12 +24,17 @@ def source_digest(package_dir: Path) -> str:
 
 
 def configure() -> str | None:
-    """Point numba's cache at the source-keyed folder; returns it (None if the user set one)."""
+    """Point numba's cache at the source-keyed folder; returns it (None if the user set one).
+
+    Before numba is imported this only sets ``NUMBA_CACHE_DIR`` for this process (and the
+    processes it starts), so importing quadfield does not load the compiler."""
     if os.environ.get("NUMBA_CACHE_DIR"):
         return None
-    import numba
-
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    folder = base / "quadfield" / f"numba-{source_digest(Path(__file__).parent)}"
-    numba.config.CACHE_DIR = str(folder)  # type: ignore[attr-defined]
-    return str(folder)
+    folder = str(base / "quadfield" / f"numba-{source_digest(Path(__file__).parent)}")
+    numba = sys.modules.get("numba")
+    if numba is None:
+        os.environ["NUMBA_CACHE_DIR"] = folder  # numba reads it when it is imported
+    else:
+        numba.config.CACHE_DIR = folder
+    return folder

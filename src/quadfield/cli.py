@@ -6,6 +6,7 @@ problem, and exits with code 2; no traceback.
 
 from __future__ import annotations
 
+import os
 import sys
 import tomllib
 from pathlib import Path
@@ -76,11 +77,14 @@ def run(
     figures: Annotated[bool, typer.Option(help="Write the PNG figures.")] = True,
 ) -> None:
     """Run one scenario: writes metrics.json, trajectory.csv and figures into --out."""
-    from quadfield.scenario.loader import load_scenario
-    from quadfield.sim.simulate import simulate
     from quadfield.viz.background import FigureWorker
 
-    worker = FigureWorker() if figures else None  # imports matplotlib while we simulate
+    # First thing: the worker imports matplotlib while this process imports the compiler.
+    worker = FigureWorker() if figures else None
+
+    from quadfield.scenario.loader import load_scenario
+    from quadfield.sim.simulate import simulate
+
     try:
         if plant not in PLANTS:
             raise InputError(
@@ -269,8 +273,21 @@ def _rotorpy_scenario(path: Path, start: str | None, goal: str | None, duration:
 
 
 def main() -> None:
-    """Entry point of the ``quadfield`` command."""
-    app()
+    """Entry point of the ``quadfield`` command.
+
+    Every output is written (atomically) and every worker joined before a command returns,
+    so the process then leaves at once: tearing down the compiler and plotting modules would
+    add about a fifth of a second to each command, for nothing."""
+    try:
+        app()
+        code = 0
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+        if not isinstance(exc.code, int | None):
+            print(exc.code, file=sys.stderr)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 if __name__ == "__main__":

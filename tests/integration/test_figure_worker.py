@@ -50,3 +50,32 @@ def test_a_failure_in_the_worker_is_raised(result, tmp_path):
     worker.start_drawing(result, blocker / "sub")  # cannot make a folder under a file
     with pytest.raises((RuntimeError, OSError)):
         worker.finish()
+
+
+def test_figures_are_shared_by_panels_and_all_drawn_once(result):
+    from quadfield.viz.figures import run_figures, share_figures
+
+    figures = run_figures(result)
+    mine, theirs = share_figures(result, 2)
+    assert sorted(mine + theirs) == list(range(len(figures)))
+    load = [sum(figures[i][2] for i in share) for share in (mine, theirs)]
+    assert abs(load[0] - load[1]) <= max(f[2] for f in figures)
+    assert share_figures(result, 1) == [list(range(len(figures)))]
+
+
+def test_laser_runs_share_six_figures_and_the_worker_draws_them(tmp_path):
+    laser = quadfield.simulate(
+        quadfield.load_scenario("report-sim3", ["duration_s=2", "sensing=laser"])
+    )
+    worker = background.FigureWorker()
+    worker.start_drawing(laser, tmp_path)
+    names = [p.name for p in worker.finish()]
+    assert names == [
+        "xy.png",
+        "xz_yz.png",
+        "outputs.png",
+        "scans.png",
+        "scan_polar.png",
+        "clearance.png",
+    ]
+    assert all((tmp_path / name).stat().st_size > 10_000 for name in names)

@@ -169,7 +169,14 @@ def test_distance_matches_brute_force_surface_sampling(p, centre, radius, kind):
             -1,
         )
     brute = np.min(np.linalg.norm(pts - np.array(p), axis=1))
-    assert abs(d) == pytest.approx(brute, abs=radius * 2e-4 + 1e-9)
+    # Every sample lies on the surface, so brute >= |d|. The closest surface point q lies
+    # within a chord c <= h of a sample s (half the grid diagonal; an arc bounds its chord),
+    # and s sits c^2 / (2 radius) below the tangent plane at q, so
+    # |p - s|^2 = d^2 + c^2 (1 + d / radius) outside and <= d^2 + c^2 inside.
+    step = np.pi / 360
+    h = radius * step * (math.sqrt(0.5) if kind == SPHERE else 0.5)
+    assert abs(d) <= brute + 1e-9
+    assert brute <= math.sqrt(d * d + h * h * (1 + max(d, 0.0) / radius)) + 1e-9
     assert math.isclose(math.sqrt(nx * nx + ny * ny + nz * nz), 1.0, rel_tol=1e-12)
     # the gradient points from the closest surface point to p: stepping along it adds distance
     step = 1e-3

@@ -1,28 +1,64 @@
-"""Drawing a run's figures in a second process while the first one finishes the run.
+"""Drawing a run's figures in other processes while the first one computes the run.
 
-Importing matplotlib and drawing three figures costs more than loading, simulating and
-writing a 60 s run. Where ``fork`` is safe (Linux) and there are two cores or more, a worker
-process is forked before the run: it imports matplotlib while the scenario loads and
-simulates, then draws while the main process writes the CSV and JSON. Anywhere else, or if the
-worker is lost, the figures are drawn in the main process: the output is the same.
+Importing matplotlib and drawing a run's figures costs about as much as loading, simulating
+and writing a 60 s run. Where ``fork`` is safe (Linux) and there are two cores or more,
+``quadfield run`` forks a worker first thing: it imports matplotlib and the figure code while
+the main process imports the compiler, loads the scenario and simulates. Given the result, the
+worker forks once more (the copy shares everything already imported) and the two draw
+alternate figures side by side while the main process writes the CSV and JSON. Anywhere else,
+or if a worker is lost, the figures are drawn in the main process: the files are the same.
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
 import multiprocessing as mp
 import os
 import sys
 from multiprocessing.connection import Connection
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from quadfield.sim.result import Result
+if TYPE_CHECKING:
+    from quadfield.sim.result import Result
+
+
+def _draw_in_a_fork(result: Result, out: Path, indices: list[int]) -> tuple[int, int]:
+    """Fork a drawer for the figures at ``indices``; returns (pid, read end of its pipe)."""
+    from quadfield.viz.figures import draw_run_figures
+
+    read_end, write_end = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the second drawer: its figures, answer as JSON, leave without cleanup
+        os.close(read_end)
+        answer: dict[str, Any]
+        try:
+            answer = {"ok": [str(p) for p in draw_run_figures(result, out, indices)]}
+        except Exception as exc:
+            answer = {"error": f"{type(exc).__name__}: {exc}"}
+        with os.fdopen(write_end, "w") as pipe:
+            json.dump(answer, pipe)
+        os._exit(0)
+    os.close(write_end)
+    return pid, read_end
+
+
+def _collect(pid: int, read_end: int) -> list[Path]:
+    """The paths drawn by the forked drawer; raises its error."""
+    with os.fdopen(read_end) as pipe:
+        text = pipe.read()
+    os.waitpid(pid, 0)
+    answer = json.loads(text) if text else {"error": "the second figure drawer was lost"}
+    if "error" in answer:
+        raise RuntimeError(answer["error"])
+    return [Path(p) for p in answer["ok"]]
 
 
 def _serve(conn: Connection) -> None:
-    """Worker: import the figures, wait for one (result, folder), draw, answer."""
-    from quadfield.viz.figures import draw_run_figures
+    """Worker: import the figures, wait for one (result, folder), draw with a second drawer
+    forked for about half of the panels, answer with the paths in ``run_figures`` order."""
+    from quadfield.viz.figures import draw_run_figures, share_figures
 
     try:
         job = conn.recv()
@@ -30,8 +66,14 @@ def _serve(conn: Connection) -> None:
         return
     if job is None:
         return
+    result, out = job
     try:
-        conn.send(("ok", draw_run_figures(*job)))
+        Path(out).mkdir(parents=True, exist_ok=True)
+        mine, theirs = share_figures(result, 2)
+        pid, read_end = _draw_in_a_fork(result, out, theirs)
+        drawn = dict(zip(mine, draw_run_figures(result, out, mine), strict=True))
+        drawn.update(zip(theirs, _collect(pid, read_end), strict=True))
+        conn.send(("ok", [drawn[i] for i in sorted(drawn)]))
     except Exception as exc:  # reported to the main process, which raises it
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
 

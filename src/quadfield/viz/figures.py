@@ -7,7 +7,7 @@ are drawn with their inflated C-obstacle (radius + r, dashed) and the influence 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -148,11 +148,15 @@ def plot_outputs(
 
 
 def save(fig: Figure, path: str | Path, dpi: int = 110) -> Path:
-    """Save a figure to ``path`` (PNG or anything matplotlib writes) atomically."""
+    """Save a figure to ``path`` (PNG or anything matplotlib writes) atomically.
+
+    PNGs are compressed lightly (zlib level 1): about a fifth larger than the default and
+    several times faster to encode."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    fig.savefig(tmp, dpi=dpi)
+    options: dict[str, Any] = {"pil_kwargs": {"compress_level": 1}} if path.suffix == ".png" else {}
+    fig.savefig(tmp, dpi=dpi, **options)
     tmp.replace(path)
     return path
 
@@ -161,20 +165,46 @@ RUN_FIGURES = ("xy.png", "xz_yz.png", "outputs.png")
 """The figures ``quadfield run`` writes."""
 
 
-def draw_run_figures(result: Result, out: str | Path) -> list[Path]:
-    """Write the figures of one run into the folder ``out``: xy, xz/yz and outputs (PNG); with
-    laser sensing also scans.png (rays on the xy path), scan_polar.png and clearance.png."""
-    out = Path(out)
-    paths = [
-        save(plot_xy(result), out / "xy.png"),
-        save(plot_xz_yz(result), out / "xz_yz.png"),
-        save(plot_outputs(result), out / "outputs.png"),
+def run_figures(result: Result) -> list[tuple[str, Callable[[Result], Figure], int]]:
+    """The figures of one run as (file name, plotting function, panels) in the order written:
+    xy, xz/yz and outputs; with laser scans also scans, scan_polar and clearance. ``panels``
+    (the number of axes) measures the drawing cost, for sharing the figures between drawers."""
+    figures: list[tuple[str, Callable[[Result], Figure], int]] = [
+        ("xy.png", plot_xy, 1),
+        ("xz_yz.png", plot_xz_yz, 2),
+        ("outputs.png", plot_outputs, 5),
     ]
     if result.scans is not None and len(result.scans.t):
-        paths.append(save(plot_scans_xy(result), out / "scans.png"))
-        paths.append(save(plot_scan_polar(result), out / "scan_polar.png"))
-        paths.append(save(plot_clearance(result), out / "clearance.png"))
-    return paths
+        figures += [
+            ("scans.png", plot_scans_xy, 1),
+            ("scan_polar.png", plot_scan_polar, 1),
+            ("clearance.png", plot_clearance, 1),
+        ]
+    return figures
+
+
+def share_figures(result: Result, drawers: int) -> list[list[int]]:
+    """Indices into ``run_figures(result)`` for each of ``drawers`` processes, balanced by
+    panels (each figure to the least loaded drawer, largest first)."""
+    figures = run_figures(result)
+    shares: list[list[int]] = [[] for _ in range(drawers)]
+    loads = [0] * drawers
+    for i in sorted(range(len(figures)), key=lambda i: -figures[i][2]):
+        k = loads.index(min(loads))
+        shares[k].append(i)
+        loads[k] += figures[i][2]
+    return [sorted(share) for share in shares]
+
+
+def draw_run_figures(
+    result: Result, out: str | Path, indices: Sequence[int] | None = None
+) -> list[Path]:
+    """Write the figures of one run (``run_figures``, or those at ``indices``) as PNGs into
+    the folder ``out``; returns their paths."""
+    out = Path(out)
+    figures = run_figures(result)
+    chosen = range(len(figures)) if indices is None else indices
+    return [save(figures[i][1](result), out / figures[i][0]) for i in chosen]
 
 
 def _scan_index(result: Result, time_s: float) -> int:
