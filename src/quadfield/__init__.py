@@ -9,10 +9,10 @@ The public API::
     quadfield.plot_xy(result)
 """
 
-from importlib import import_module
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from quadfield import _jit_cache
+from quadfield._lazy import lazy_exports
 
 _jit_cache.configure()  # before any kernel is defined
 
@@ -59,18 +59,7 @@ _HOMES = {
 the command line) starts without loading the compiler, the validation or matplotlib."""
 
 
-def __getattr__(name: str) -> Any:
-    home = _HOMES.get(name)
-    if home is None:
-        raise AttributeError(f"module 'quadfield' has no attribute {name!r}")
-    value = getattr(import_module(home), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted([*globals(), *_HOMES])
-
+__getattr__, __dir__ = lazy_exports(globals(), _HOMES)
 
 __all__ = [
     "InputError",

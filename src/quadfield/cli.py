@@ -83,7 +83,7 @@ def run(
     worker = FigureWorker() if figures else None
 
     from quadfield.scenario.loader import load_scenario
-    from quadfield.sim.simulate import simulate
+    from quadfield.sim.simulation import simulate
 
     try:
         if plant not in PLANTS:

@@ -17,7 +17,7 @@ import numpy as np
 from quadfield.analysis import deviation, sharpest_turn, value_at
 from quadfield.scenario.loader import load_scenario
 from quadfield.sim.result import Result, atomic_write, json_safe
-from quadfield.sim.simulate import simulate
+from quadfield.sim.simulation import simulate
 
 GAIN_SETS = {"table": "", "figures": "-figures"}
 """Gain sets: the report's table (the text) and the one that drew its plots (SPEC §5)."""

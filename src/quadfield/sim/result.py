@@ -59,6 +59,9 @@ class Result:
     """SPEC §8 metrics (plus a few extras, see ``sim.metrics``)."""
     scans: ScanLog | None = None
     """The logged laser scans (decimated), None with exact sensing."""
+    world: tuple[np.ndarray, np.ndarray] | None = None
+    """The obstacles as flown: ``(kinds (n,), data (n, 16))`` (see ``quadfield.world.shapes``),
+    so figures need not rebuild them; None when unknown."""
 
     def __getattr__(self, name: str) -> np.ndarray:
         index = _INDEX.get(name)

@@ -17,7 +17,7 @@ from matplotlib.patches import Polygon
 
 from quadfield.sim.result import Result
 from quadfield.viz.outlines import PLANES, outline
-from quadfield.world.shapes import HALFSPACE
+from quadfield.world.kinds import HALFSPACE
 
 STYLES = ({"color": "tab:blue", "ls": "-"}, {"color": "tab:red", "ls": "--"})
 
@@ -35,14 +35,19 @@ def _label(result: Result) -> str:
     return f"{result.scenario.name} ({result.plant})"
 
 
-def obstacle_sections(ax: Any, scenario: Any, plane: str) -> None:
+def obstacle_sections(
+    ax: Any, scenario: Any, plane: str, world: tuple[np.ndarray, np.ndarray] | None = None
+) -> None:
     """Draw each obstacle as seen in ``plane`` ("xy", "xz" or "yz"), with its C-obstacle (grown
-    by the vehicle radius r, dashed) and its influence region (grown by r + rho_max, dotted)."""
-    from quadfield.world.obstacles import world_arrays
+    by the vehicle radius r, dashed) and its influence region (grown by r + rho_max, dotted).
+    ``world``: the scenario's (kinds (n,), data (n, 16)) if already built (``Result.world``)."""
+    if world is None:
+        from quadfield.world.obstacles import world_arrays
 
+        world = world_arrays(scenario.obstacles)
     r = scenario.navigation.radius_m
     rho_max = scenario.navigation.rho_max_m
-    kinds, data = world_arrays(scenario.obstacles)
+    kinds, data = world
     for n in range(len(kinds)):
         out_of_plane = np.delete(data[n, 3:6], list(PLANES[plane]))[0]
         if kinds[n] == HALFSPACE and abs(abs(out_of_plane) - 1.0) < 1e-12:
@@ -67,7 +72,7 @@ def obstacle_sections(ax: Any, scenario: Any, plane: str) -> None:
 def _plane(ax: Any, results: list[Result], plane: str, styles: Sequence[dict] | None) -> None:
     i, j = {"xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}[plane]
     scenario = results[0].scenario
-    obstacle_sections(ax, scenario, plane)
+    obstacle_sections(ax, scenario, plane, results[0].world)
     for k, res in enumerate(results):
         style = (styles or STYLES)[k % len(styles or STYLES)]
         ax.plot(res.position_m[:, i], res.position_m[:, j], label=_label(res), lw=1.6, **style)

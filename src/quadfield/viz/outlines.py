@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from quadfield.world.shapes import BOX, CAPSULE, CYLINDER, HALFSPACE, SPHERE
+from quadfield.world.kinds import BOX, CAPSULE, CYLINDER, HALFSPACE, SPHERE
 
 FAR_M = 1000.0
 """Infinite shapes are cut this far out (m); their outline does not set the view's limits."""

@@ -33,19 +33,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 from numba import njit
 
-SPHERE = 0
-CYLINDER = 1
-BOX = 2
-HALFSPACE = 3
-CAPSULE = 4
-ROW = 16
-KIND_NAMES = {
-    SPHERE: "sphere",
-    CYLINDER: "cylinder",
-    BOX: "box",
-    HALFSPACE: "halfspace",
-    CAPSULE: "capsule",
-}
+from quadfield.world.kinds import BOX, CAPSULE, CYLINDER, HALFSPACE, KIND_NAMES, ROW, SPHERE
 
 CULL_SLACK_M = 1e-9
 """Margin (m) added to bounding radii in the culling tests, so that rounding in the cheap

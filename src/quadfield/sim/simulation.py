@@ -76,4 +76,11 @@ def simulate(scenario: Scenario, plant: str = "model") -> Result:
     if scenario.sensing == "laser":
         log = scan_log[:n_scans]
         scans = ScanLog(t=log[:, 0], pose=log[:, 1:7], ranges=log[:, 7:], dirs_B=dirs_B)
-    return Result(scenario=scenario, plant=plant, rows=rows, metrics=metrics, scans=scans)
+    return Result(
+        scenario=scenario,
+        plant=plant,
+        rows=rows,
+        metrics=metrics,
+        scans=scans,
+        world=(kinds, data),
+    )
