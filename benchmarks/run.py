@@ -99,6 +99,8 @@ def _worker_first() -> None:
     t0 = time.perf_counter()
     import quadfield
 
+    # the package itself imports lazily: time what a first simulation needs imported
+    _api = (quadfield.load_scenario, quadfield.simulate)
     import_s = time.perf_counter() - t0
     scenario = quadfield.load_scenario(SCENARIO)
     t1 = time.perf_counter()
@@ -501,7 +503,7 @@ def measure(args: argparse.Namespace, console: Any) -> dict[str, Any]:
             samples.append(info["first_call_s"])
             imports.append(info["import_s"])
         rows["cache_load_s"] = summary(samples, "s", note="1st simulate(), warm cache")
-        rows["import_s"] = summary(imports, "s", note="import quadfield")
+        rows["import_s"] = summary(imports, "s", note="quadfield + simulate API")
 
     guarded("cache_load_s", "s", do_cache_load)
 

@@ -200,8 +200,8 @@ def world(
             metavar="KEY=VALUE",
         ),
     ] = None,
-    start: Annotated[str | None, typer.Option(help="Start position '[x, y, z]' (m).")] = None,
-    goal: Annotated[str | None, typer.Option(help="Goal position '[x, y, z]' (m).")] = None,
+    start: Annotated[str | None, typer.Option(help="Start position '\\[x, y, z]' (m).")] = None,
+    goal: Annotated[str | None, typer.Option(help="Goal position '\\[x, y, z]' (m).")] = None,
     duration: Annotated[float, typer.Option(help="duration_s of the scenario (s).")] = 60.0,
 ) -> None:
     """Print a generated world (or an imported RotorPy world) as a scenario TOML that `run` accepts."""

@@ -32,6 +32,12 @@ def test_world_lists_the_generators():
         assert name in proc.stdout
 
 
+def test_world_help_shows_the_position_format():
+    proc = cli("world", "--help")
+    assert proc.returncode == 0
+    assert proc.stdout.count("[x, y, z]") == 2  # not swallowed as console markup
+
+
 @pytest.mark.parametrize("name", ["poisson_forest", "concave_trap", "narrow_passage"])
 def test_world_prints_a_scenario_run_accepts(tmp_path, name):
     proc = cli("world", name, "--seed", "4", "--duration", "2")
