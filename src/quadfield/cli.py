@@ -101,7 +101,13 @@ def run(
         worker.start_drawing(result, out)
     written = [result.write_metrics(out / "metrics.json"), result.to_csv(out / "trajectory.csv")]
     if worker:
-        written += worker.finish()
+        try:
+            written += worker.finish()
+        except (RuntimeError, OSError) as exc:  # the CSV and JSON are written already
+            for path in written:
+                _say(f"wrote {path}")
+            err_console.print(Text.assemble(("error:", "bold red"), f" {exc}"), soft_wrap=True)
+            raise typer.Exit(code=1) from None
     _print_metrics(result.metrics, f"{sc.name} ({plant})")
     for path in written:
         _say(f"wrote {path}")

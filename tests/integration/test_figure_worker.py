@@ -1,6 +1,10 @@
 """The forked figure worker of `quadfield run` draws exactly what the main process would."""
 
 import hashlib
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -79,3 +83,37 @@ def test_laser_runs_share_six_figures_and_the_worker_draws_them(tmp_path):
         "clearance.png",
     ]
     assert all((tmp_path / name).stat().st_size > 10_000 for name in names)
+
+
+def test_a_lost_second_drawer_is_replaced_by_the_worker(result, tmp_path, monkeypatch):
+    def lost_drawer(result, out, indices):
+        read_end, write_end = os.pipe()
+        pid = os.fork()
+        if pid == 0:
+            os._exit(1)  # dies without an answer
+        os.close(write_end)
+        return pid, read_end
+
+    monkeypatch.setattr(background, "_draw_in_a_fork", lost_drawer)
+    draw_run_figures(result, tmp_path / "here")
+    worker = background.FigureWorker()  # forked after the patch: its drawer is lost
+    worker.start_drawing(result, tmp_path / "there")
+    assert [p.name for p in worker.finish()] == list(RUN_FIGURES)
+    assert digests(tmp_path / "there") == digests(tmp_path / "here")
+
+
+def test_cli_reports_a_figure_failure_in_one_line_after_writing_the_data(tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "xy.png").mkdir()  # a folder where a figure must go: saving it fails
+    exe = Path(sys.executable).with_name("quadfield")
+    proc = subprocess.run(
+        [str(exe), "run", "report-sim2", "--out", str(out), "--set", "duration_s=1"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 1
+    assert "Traceback" not in proc.stderr
+    assert proc.stderr.strip().startswith("error:") and len(proc.stderr.strip().splitlines()) == 1
+    assert (out / "trajectory.csv").stat().st_size > 0 and (out / "metrics.json").exists()

@@ -44,12 +44,14 @@ def _draw_in_a_fork(result: Result, out: Path, indices: list[int]) -> tuple[int,
     return pid, read_end
 
 
-def _collect(pid: int, read_end: int) -> list[Path]:
-    """The paths drawn by the forked drawer; raises its error."""
+def _collect(pid: int, read_end: int) -> list[Path] | None:
+    """The paths drawn by the forked drawer (None if it was lost); raises its error."""
     with os.fdopen(read_end) as pipe:
         text = pipe.read()
     os.waitpid(pid, 0)
-    answer = json.loads(text) if text else {"error": "the second figure drawer was lost"}
+    if not text:
+        return None
+    answer = json.loads(text)
     if "error" in answer:
         raise RuntimeError(answer["error"])
     return [Path(p) for p in answer["ok"]]
@@ -72,8 +74,13 @@ def _serve(conn: Connection) -> None:
         mine, theirs = share_figures(result, 2)
         pid, read_end = _draw_in_a_fork(result, out, theirs)
         drawn = dict(zip(mine, draw_run_figures(result, out, mine), strict=True))
-        drawn.update(zip(theirs, _collect(pid, read_end), strict=True))
+        theirs_drawn = _collect(pid, read_end)
+        if theirs_drawn is None:  # the second drawer was lost: draw its share here
+            theirs_drawn = draw_run_figures(result, out, theirs)
+        drawn.update(zip(theirs, theirs_drawn, strict=True))
         conn.send(("ok", [drawn[i] for i in sorted(drawn)]))
+    except RuntimeError as exc:  # the second drawer's error, already described
+        conn.send(("error", str(exc)))
     except Exception as exc:  # reported to the main process, which raises it
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
 
