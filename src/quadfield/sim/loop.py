@@ -4,13 +4,15 @@ The controller is evaluated at every RK4 stage, like the report's continuous Sim
 The right-hand side is assembled once from a plant stage and a guidance stage
 (``assemble_rhs``): the loop takes them as marker records (``ModelPlant`` / ``ChainPlant``,
 ``FieldGuidance`` / ``TrackingGuidance``) whose types pick the stages at compile time, so the
-compiled loop holds no run-time branch on options and each pair compiles once. Only output
-steps are stored; metrics that need every step (clearance, rotor feasibility, goal time) are
-accumulated in the loop.
+compiled loop holds no run-time branch on options and each pair compiles once. The stages
+take the run's constant inputs as one record (``LoopInputs``) and its work arrays as another
+(``Scratch``); every array in them is a borrowed view (``sim.borrow``), so passing them
+through the inlined stages counts no references. Only output steps are stored; metrics that
+need every step (clearance, rotor feasibility, goal time) are accumulated in the loop.
 """
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit, types
@@ -69,6 +71,53 @@ class LoopConfig(NamedTuple):
     """Yaw tolerance for time_to_goal_s and yaw_settle_time_s (rad)."""
     divergence_m: float
     """A position farther than this from the origin stops the run as diverged (m)."""
+
+
+class LoopInputs(NamedTuple):
+    """What every stage of a run reads and never changes (built once by ``run_loop``)."""
+
+    cfg: LoopConfig
+    """Step, guards and tolerances."""
+    vp: Any
+    """VehicleParams of the vehicle."""
+    gains: Any
+    """FieldGains of the potential field (its radius r is also the clearance's)."""
+    goal: tuple
+    """(x, y, z (m), psi (rad)), a tuple: a value, nothing to count."""
+    kinds: np.ndarray
+    """(n,) obstacle kind codes (see ``world.shapes``)."""
+    data: np.ndarray
+    """(n, 16) obstacle rows (m)."""
+    ref: Reference
+    """The tracking reference (unused by the field guidances)."""
+    gains_c: np.ndarray
+    """(4, 4) tracking gains c_j per output (eq. 21)."""
+
+
+class Scratch(NamedTuple):
+    """Work arrays a stage writes (views of the loop's one buffer)."""
+
+    outs: np.ndarray
+    """(4, 4) outputs x, y, z, psi and their derivatives 0..3 (SI)."""
+    refbuf: np.ndarray
+    """(4, 5) the reference and its derivatives 0..4 (SI)."""
+    sense: np.ndarray
+    """(4,) the held scan estimate: rho_real (m), unit gradient (3)."""
+    xm: np.ndarray
+    """(14,) the model view of the state (the chain plant's by flatness)."""
+
+
+class Laser(NamedTuple):
+    """The scanner of a laser run: ray layout, settings and buffers."""
+
+    dirs_B: np.ndarray
+    """(n_rays, 3) unit ray directions in the body frame."""
+    lp: Any
+    """LaserParams."""
+    ranges: np.ndarray
+    """(n_rays,) the last scan's ranges (m)."""
+    scan_log: np.ndarray
+    """(k, 7 + n_rays) kept scans: t (s), x, y, z (m), phi, theta, psi (rad), ranges (m)."""
 
 
 @njit(cache=True, error_model="numpy")
@@ -139,38 +188,35 @@ PLANT_MARKERS = (ModelPlant, ChainPlant)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def field_guidance(t, outs, goal, kinds, data, gains, ref, gains_c, refbuf, sense, want) -> tuple:
+def field_guidance(t, outs, inp, scr, want) -> tuple:
     """Potential-field guidance, eqs. (32)–(33), exact sensing: (v1, v2, v3 (m/s^4), v4
-    (rad/s^2), rho (m), rho as sensed (m) = rho)."""
-    v1, v2, v3, v4, rho = field_command(outs, goal, kinds, data, gains)
+    (rad/s^2), rho (m), rho as sensed (m) = rho). ``outs`` (4, 4): the outputs."""
+    v1, v2, v3, v4, rho = field_command(outs, inp.goal, inp.kinds, inp.data, inp.gains)
     return v1, v2, v3, v4, rho, rho
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def tracking_guidance(
-    t, outs, goal, kinds, data, gains, ref, gains_c, refbuf, sense, want
-) -> tuple:
+def tracking_guidance(t, outs, inp, scr, want) -> tuple:
     """Tracking guidance, eq. (21), and the clearance: (v1, v2, v3, v4, rho (m), rho (m))."""
-    v1, v2, v3, v4 = _tracking_command(t, outs, ref, gains_c, refbuf)
-    _, d, _, _, _ = nearest(kinds, data, outs[0, 0], outs[1, 0], outs[2, 0])
-    return v1, v2, v3, v4, d - gains.radius_m, d - gains.radius_m
+    v1, v2, v3, v4 = _tracking_command(t, outs, inp.ref, inp.gains_c, scr.refbuf)
+    _, d, _, _, _ = nearest(inp.kinds, inp.data, outs[0, 0], outs[1, 0], outs[2, 0])
+    return v1, v2, v3, v4, d - inp.gains.radius_m, d - inp.gains.radius_m
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def laser_field_guidance(
-    t, outs, goal, kinds, data, gains, ref, gains_c, refbuf, sense, want
-) -> tuple:
-    """Potential-field guidance fed by the held scan ``sense`` = [rho_real (m), grad (3)]:
+def laser_field_guidance(t, outs, inp, scr, want) -> tuple:
+    """Potential-field guidance fed by the held scan ``scr.sense`` = [rho_real (m), grad (3)]:
     (v1, v2, v3 (m/s^4), v4 (rad/s^2), true rho (m), sensed rho (m)). The true rho is only
     needed where it is recorded (``want``); elsewhere it is not computed (NaN)."""
+    sense, gains = scr.sense, inp.gains
     rho_est = sense[0] - gains.radius_m
     mag = khatib_magnitude(rho_est, gains)
     v1, v2, v3, v4 = field_command_from(
-        outs, goal, gains, mag * sense[1], mag * sense[2], mag * sense[3]
+        outs, inp.goal, gains, mag * sense[1], mag * sense[2], mag * sense[3]
     )
     rho = np.nan
     if want:
-        rho = nearest(kinds, data, outs[0, 0], outs[1, 0], outs[2, 0])[1] - gains.radius_m
+        rho = nearest(inp.kinds, inp.data, outs[0, 0], outs[1, 0], outs[2, 0])[1] - gains.radius_m
     return v1, v2, v3, v4, rho, rho_est
 
 
@@ -192,41 +238,21 @@ def _model_view_of_chain(xs, vp, xm) -> None:
 def assemble_rhs(plant_code: int, guidance_code: int):
     """The closed-loop right-hand side for one plant and one guidance, assembled once.
 
-    Returns ``rhs(plant, guidance, t, xs, cfg, vp, gains, goal, kinds, data, ref, gains_c,
-    outs, refbuf, xm, out, want_inputs) -> (fl_status, rho (m), U1~ (N/s^2), U2, U3, U4 (N))``
-    writing d/dt of the 14 states into ``out``. Scratch arrays: ``outs`` (4, 4) receives the
-    outputs and their derivatives, ``refbuf`` (4, 5) the reference; with ``want_inputs``,
-    ``xm`` (14,) receives the model view of the state (for the chain plant reconstructed by
-    flatness) and the inputs are computed (the chain needs them only to show them).
+    Returns ``rhs(plant, guidance, t, xs, inp, scr, out, want_inputs) -> (fl_status, rho (m),
+    rho as sensed (m), U1~ (N/s^2), U2, U3, U4 (N))`` writing d/dt of the 14 states ``xs``
+    into ``out``; ``inp`` is the run's LoopInputs, ``scr`` its Scratch: ``scr.outs`` receives
+    the outputs and their derivatives; with ``want_inputs`` ``scr.xm`` receives the model view
+    of the state (for the chain plant reconstructed by flatness) and the inputs are computed
+    (the chain needs them only to show them).
     """
     guide = (field_guidance, tracking_guidance, laser_field_guidance)[guidance_code]
     if plant_code == PLANT_MODEL:
 
-        def model_rhs(
-            plant,
-            guidance,
-            t,
-            xs,
-            cfg,
-            vp,
-            gains,
-            goal,
-            kinds,
-            data,
-            ref,
-            gains_c,
-            outs,
-            refbuf,
-            sense,
-            xm,
-            out,
-            want_inputs,
-        ):
+        def model_rhs(plant, guidance, t, xs, inp, scr, out, want_inputs):
+            vp, cfg, outs = inp.vp, inp.cfg, scr.outs
             tr = attitude_trig(xs[S.PHI], xs[S.THETA], xs[S.PSI])
             output_derivatives_trig(xs, tr, vp, outs)
-            v1, v2, v3, v4, rho, rho_est = guide(
-                t, outs, goal, kinds, data, gains, ref, gains_c, refbuf, sense, want_inputs
-            )
+            v1, v2, v3, v4, rho, rho_est = guide(t, outs, inp, scr, want_inputs)
             status = singularity_trig(xs, tr, cfg.min_thrust_N, cfg.min_cos)
             if status != FL_OK:
                 for i in range(S.N_EXTENDED):
@@ -237,36 +263,17 @@ def assemble_rhs(plant_code: int, guidance_code: int):
             out[S.U1] = xs[S.ETA]
             out[S.ETA] = Ut1
             if want_inputs:
+                xm = scr.xm
                 for i in range(S.N_EXTENDED):
                     xm[i] = xs[i]
             return status, rho, rho_est, Ut1, U2, U3, U4
 
         return model_rhs
 
-    def chain_rhs(
-        plant,
-        guidance,
-        t,
-        xs,
-        cfg,
-        vp,
-        gains,
-        goal,
-        kinds,
-        data,
-        ref,
-        gains_c,
-        outs,
-        refbuf,
-        sense,
-        xm,
-        out,
-        want_inputs,
-    ):
+    def chain_rhs(plant, guidance, t, xs, inp, scr, out, want_inputs):
+        outs = scr.outs
         _outputs_from_chain(xs, outs)
-        v1, v2, v3, v4, rho, rho_est = guide(
-            t, outs, goal, kinds, data, gains, ref, gains_c, refbuf, sense, want_inputs
-        )
+        v1, v2, v3, v4, rho, rho_est = guide(t, outs, inp, scr, want_inputs)
         for i in range(9):
             out[S.C_POS + i] = xs[S.C_VEL + i]
         out[S.C_JERK + 0] = v1
@@ -276,57 +283,20 @@ def assemble_rhs(plant_code: int, guidance_code: int):
         out[S.C_PSI_DOT] = v4
         Ut1, U2, U3, U4 = 0.0, 0.0, 0.0, 0.0
         if want_inputs:
-            _model_view_of_chain(xs, vp, xm)
+            xm = scr.xm
+            _model_view_of_chain(xs, inp.vp, xm)
             trm = attitude_trig(xm[S.PHI], xm[S.THETA], xm[S.PSI])
-            Ut1, U2, U3, U4 = linearizing_inputs_trig(xm, trm, v1, v2, v3, v4, vp)
+            Ut1, U2, U3, U4 = linearizing_inputs_trig(xm, trm, v1, v2, v3, v4, inp.vp)
         return FL_OK, rho, rho_est, Ut1, U2, U3, U4
 
     return chain_rhs
 
 
-def closed_loop_rhs(
-    plant,
-    guidance,
-    t,
-    xs,
-    cfg,
-    vp,
-    gains,
-    goal,
-    kinds,
-    data,
-    ref,
-    gains_c,
-    outs,
-    refbuf,
-    sense,
-    xm,
-    out,
-    want_inputs,
-):
-    """d/dt of the 14 closed-loop states, shape (14,), for the ``plant`` and ``guidance`` markers (see
-    ``assemble_rhs``); compiled code resolves the pair at compile time."""
+def closed_loop_rhs(plant, guidance, t, xs, inp, scr, out, want_inputs):
+    """d/dt of the 14 closed-loop states, shape (14,), for the ``plant`` and ``guidance``
+    markers (see ``assemble_rhs``); compiled code resolves the pair at compile time."""
     rhs = assemble_rhs(plant.code, guidance.code)
-    return rhs(
-        plant,
-        guidance,
-        t,
-        xs,
-        cfg,
-        vp,
-        gains,
-        goal,
-        kinds,
-        data,
-        ref,
-        gains_c,
-        outs,
-        refbuf,
-        sense,
-        xm,
-        out,
-        want_inputs,
-    )
+    return rhs(plant, guidance, t, xs, inp, scr, out, want_inputs)
 
 
 def _marker_code(typ, classes):
@@ -339,26 +309,7 @@ def _marker_code(typ, classes):
 
 
 @overload(closed_loop_rhs, inline="always")
-def _closed_loop_rhs_compiled(
-    plant,
-    guidance,
-    t,
-    xs,
-    cfg,
-    vp,
-    gains,
-    goal,
-    kinds,
-    data,
-    ref,
-    gains_c,
-    outs,
-    refbuf,
-    sense,
-    xm,
-    out,
-    want_inputs,
-):
+def _closed_loop_rhs_compiled(plant, guidance, t, xs, inp, scr, out, want_inputs):
     return assemble_rhs(
         _marker_code(plant, PLANT_MARKERS),
         _marker_code(guidance, GUIDANCES),
@@ -366,13 +317,14 @@ def _closed_loop_rhs_compiled(
 
 
 @njit(cache=True, error_model="numpy")
-def _scan_step(k, x, xm, dirs_B, kinds, data, lp, ranges, sense, scan_log, n_scans) -> int:
+def _scan_step(k, x, xm, kinds, data, laser, sense, n_scans) -> int:
     """One scan at step ``k`` from position x[:3] and the attitude in ``xm``: the estimate into
-    ``sense``, the scan into ``scan_log`` when it is one to keep. Returns the scans logged.
-    Not inlined: it runs only every ``lp.scan_every`` steps."""
+    ``sense``, the scan into ``laser.scan_log`` when it is one to keep. Returns the scans
+    logged. Not inlined: it runs only every ``laser.lp.scan_every`` steps."""
+    lp, ranges, scan_log = laser.lp, laser.ranges, laser.scan_log
     tr = attitude_trig(xm[S.PHI], xm[S.THETA], xm[S.PSI])
-    scan(x[0], x[1], x[2], tr, dirs_B, kinds, data, lp, ranges)
-    rho_real, gx, gy, gz = nearest_return(ranges, dirs_B, tr, lp)
+    scan(x[0], x[1], x[2], tr, laser.dirs_B, kinds, data, lp, ranges)
+    rho_real, gx, gy, gz = nearest_return(ranges, laser.dirs_B, tr, lp)
     sense[0], sense[1], sense[2], sense[3] = rho_real, gx, gy, gz
     scan_index = k // lp.scan_every
     if scan_index % lp.keep_every == 0:
@@ -389,51 +341,42 @@ def _scan_step(k, x, xm, dirs_B, kinds, data, lp, ranges, sense, scan_log, n_sca
 
 
 def _sensing_update_laser(plant_code: int):
-    """The laser stage for one plant: scan when due, hold the estimate in ``sense``."""
+    """The laser stage for one plant: scan when due, hold the estimate in ``scr.sense``."""
 
-    def update(
-        plant, guidance, k, x, vp, xm, dirs_B, kinds, data, lp, ranges, sense, scan_log, n_scans
-    ):
+    def update(plant, guidance, k, x, inp, scr, laser, n_scans):
         if k == 0:
-            seed_random(lp.seed)
-        if k % lp.scan_every != 0:
+            seed_random(laser.lp.seed)
+        if k % laser.lp.scan_every != 0:
             return n_scans
+        xm = scr.xm
         if plant_code == PLANT_MODEL:
             for i in range(S.N_EXTENDED):
                 xm[i] = x[i]
         else:
-            _model_view_of_chain(x, vp, xm)
-        return _scan_step(k, x, xm, dirs_B, kinds, data, lp, ranges, sense, scan_log, n_scans)
+            _model_view_of_chain(x, inp.vp, xm)
+        return _scan_step(k, x, xm, inp.kinds, inp.data, laser, scr.sense, n_scans)
 
     return update
 
 
-def _sensing_update_none(
-    plant, guidance, k, x, vp, xm, dirs_B, kinds, data, lp, ranges, sense, scan_log, n_scans
-):
+def _sensing_update_none(plant, guidance, k, x, inp, scr, laser, n_scans):
     return n_scans
 
 
-def update_sensing(
-    plant, guidance, k, x, vp, xm, dirs_B, kinds, data, lp, ranges, sense, scan_log, n_scans
-):
+def update_sensing(plant, guidance, k, x, inp, scr, laser, n_scans):
     """The sensing stage at the start of step ``k``: with laser guidance, every
-    ``lp.scan_every`` steps a scan from the current pose into ``ranges`` (n_rays,), its
-    estimate [rho_real (m), grad (3)] into ``sense`` (4,), and every ``lp.keep_every``-th scan
-    into ``scan_log`` (rows [t (s), x, y, z (m), phi, theta, psi (rad), ranges (m)...]).
-    Returns the number of logged scans. Nothing for exact sensing."""
+    ``laser.lp.scan_every`` steps a scan from the current pose into ``laser.ranges``
+    (n_rays,), its estimate [rho_real (m), grad (3)] into ``scr.sense`` (4,), and every
+    ``lp.keep_every``-th scan into ``laser.scan_log`` (rows [t (s), x, y, z (m), phi, theta,
+    psi (rad), ranges (m)...]). Returns the number of logged scans. Nothing for exact sensing."""
     if guidance.code != GUIDANCE_LASER_FIELD:
         return n_scans
     impl = _sensing_update_laser(plant.code)
-    return impl(
-        plant, guidance, k, x, vp, xm, dirs_B, kinds, data, lp, ranges, sense, scan_log, n_scans
-    )
+    return impl(plant, guidance, k, x, inp, scr, laser, n_scans)
 
 
 @overload(update_sensing, inline="always")
-def _update_sensing_compiled(
-    plant, guidance, k, x, vp, xm, dirs_B, kinds, data, lp, ranges, sense, scan_log, n_scans
-):
+def _update_sensing_compiled(plant, guidance, k, x, inp, scr, laser, n_scans):
     if _marker_code(guidance, GUIDANCES) != GUIDANCE_LASER_FIELD:
         return _sensing_update_none
     return _sensing_update_laser(_marker_code(plant, PLANT_MARKERS))
@@ -543,9 +486,11 @@ def run_loop(
     ranges = borrowed(work[at + 4 : at + 4 + n_rays])
     x[:] = x0
     sense[0] = np.inf
-    kinds, data, rows, metrics = borrowed(kinds), borrowed(data), borrowed(rows), borrowed(metrics)
-    dirs_B, scan_log, gains_c = borrowed(dirs_B), borrowed(scan_log), borrowed(gains_c)
+    rows, metrics = borrowed(rows), borrowed(metrics)
     ref = Reference(ref.kind, borrowed(ref.breaks_s), borrowed(ref.coeffs), borrowed(ref.circle))
+    inp = LoopInputs(cfg, vp, gains, goal, borrowed(kinds), borrowed(data), ref, borrowed(gains_c))
+    scr = Scratch(outs, refbuf, sense, xm)
+    laser = Laser(borrowed(dirs_B), lp, ranges, borrowed(scan_log))
     n_scans = 0
     dt = cfg.dt_s
 
@@ -568,43 +513,11 @@ def run_loop(
     while True:
         t = k * dt
         if stage == 0:
-            n_scans = update_sensing(
-                plant,
-                guidance,
-                k,
-                x,
-                vp,
-                xm,
-                dirs_B,
-                kinds,
-                data,
-                lp,
-                ranges,
-                sense,
-                scan_log,
-                n_scans,
-            )
+            n_scans = update_sensing(plant, guidance, k, x, inp, scr, laser, n_scans)
         h = rk4_stage_offset(stage, dt)
         rk4_stage_state(x, h, K, stage, stage_x)
         st, rho, rho_est, Ut1, U2, U3, U4 = closed_loop_rhs(
-            plant,
-            guidance,
-            t + h,
-            stage_x,
-            cfg,
-            vp,
-            gains,
-            goal,
-            kinds,
-            data,
-            ref,
-            gains_c,
-            outs,
-            refbuf,
-            sense,
-            xm,
-            deriv,
-            stage == 0,
+            plant, guidance, t + h, stage_x, inp, scr, deriv, stage == 0
         )
         for i in range(n):
             K[stage, i] = deriv[i]
