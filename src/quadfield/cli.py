@@ -10,7 +10,7 @@ import os
 import sys
 import tomllib
 from pathlib import Path
-from typing import Annotated, NoReturn
+from typing import TYPE_CHECKING, Annotated, NoReturn
 
 import typer
 from rich.console import Console
@@ -18,6 +18,9 @@ from rich.table import Table
 from rich.text import Text
 
 from quadfield.errors import InputError
+
+if TYPE_CHECKING:
+    from quadfield.viz.background import FigureWorker
 
 app = typer.Typer(
     name="quadfield",
@@ -81,7 +84,16 @@ def run(
 
     # First thing: the worker imports matplotlib while this process imports the compiler.
     worker = FigureWorker() if figures else None
+    try:
+        _run(scenario, plant, out, set_ or [], worker)
+    finally:  # never leave a worker behind, however the command ends (Ctrl-C included)
+        if worker:
+            worker.close()
 
+
+def _run(
+    scenario: str, plant: str, out: Path, sets: list[str], worker: FigureWorker | None
+) -> None:
     from quadfield.scenario.loader import load_scenario
     from quadfield.sim.simulation import simulate
 
@@ -90,11 +102,9 @@ def run(
             raise InputError(
                 "--plant", None, f"unknown plant {plant!r}; use one of: {', '.join(PLANTS)}"
             )
-        sc = load_scenario(scenario, set_ or [])
+        sc = load_scenario(scenario, sets)
         _prepare_out(out)
     except InputError as exc:
-        if worker:
-            worker.close()
         _fail(exc)
     result = simulate(sc, plant)
     if worker:
@@ -103,10 +113,15 @@ def run(
     if worker:
         try:
             written += worker.finish()
-        except (RuntimeError, OSError) as exc:  # the CSV and JSON are written already
+        except Exception as exc:  # the CSV and JSON are written already
             for path in written:
                 _say(f"wrote {path}")
-            err_console.print(Text.assemble(("error:", "bold red"), f" {exc}"), soft_wrap=True)
+            text = (
+                str(exc)
+                if str(exc).startswith("drawing the figures failed")
+                else (f"drawing the figures failed: {type(exc).__name__}: {exc}")
+            )
+            err_console.print(Text.assemble(("error:", "bold red"), f" {text}"), soft_wrap=True)
             raise typer.Exit(code=1) from None
     _print_metrics(result.metrics, f"{sc.name} ({plant})")
     for path in written:

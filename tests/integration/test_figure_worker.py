@@ -4,6 +4,7 @@ import hashlib
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -117,3 +118,78 @@ def test_cli_reports_a_figure_failure_in_one_line_after_writing_the_data(tmp_pat
     assert "Traceback" not in proc.stderr
     assert proc.stderr.strip().startswith("error:") and len(proc.stderr.strip().splitlines()) == 1
     assert (out / "trajectory.csv").stat().st_size > 0 and (out / "metrics.json").exists()
+
+
+def _gone(pid: int, within_s: float) -> bool:
+    """Whether process ``pid`` has exited (or is only a zombie) within ``within_s``."""
+    deadline = time.monotonic() + within_s
+    while time.monotonic() < deadline:
+        try:
+            state = Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
+        except (FileNotFoundError, ProcessLookupError):
+            return True
+        if state == "Z":
+            return True
+        time.sleep(0.05)
+    return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the worker forks on Linux")
+def test_a_worker_never_outlives_a_main_process_that_leaves_abruptly():
+    code = (
+        "import os, time\n"
+        "from quadfield.viz.background import FigureWorker\n"
+        "w = FigureWorker()\n"
+        "print(w._proc.pid if w._proc else -1, flush=True)\n"
+        "time.sleep(1.5)\n"
+        "os._exit(130)\n"  # as the command does after an interrupt, without closing it
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    pid = int(proc.stdout.strip())
+    if pid > 0:
+        assert _gone(pid, 10.0)
+
+
+def _slow_or_failing(real, fail_indices):
+    def draw(result, out, indices=None):
+        if indices is not None and fail_indices & set(indices):
+            raise ValueError("this share cannot be drawn")
+        time.sleep(1.5)
+        return real(result, out, indices)
+
+    return draw
+
+
+def test_a_failing_worker_stops_its_drawer(result, tmp_path, monkeypatch):
+    from quadfield.viz import figures
+
+    mine, _ = figures.share_figures(result, 2)
+    monkeypatch.setattr(
+        figures, "draw_run_figures", _slow_or_failing(figures.draw_run_figures, set(mine))
+    )
+    worker = background.FigureWorker()
+    if worker._proc is None:
+        pytest.skip("no forked worker here")
+    worker.start_drawing(result, tmp_path)
+    with pytest.raises(RuntimeError, match="cannot be drawn"):
+        worker.finish()
+    time.sleep(2.5)  # the drawer would have written its share by now
+    assert list(tmp_path.glob("*.png")) == []
+
+
+def test_close_while_drawing_stops_worker_and_drawer(result, tmp_path, monkeypatch):
+    from quadfield.viz import figures
+
+    monkeypatch.setattr(
+        figures, "draw_run_figures", _slow_or_failing(figures.draw_run_figures, set())
+    )
+    worker = background.FigureWorker()
+    if worker._proc is None:
+        pytest.skip("no forked worker here")
+    proc = worker._proc
+    worker.start_drawing(result, tmp_path)
+    time.sleep(0.5)
+    worker.close()
+    assert not proc.is_alive()
+    time.sleep(2.0)
+    assert list(tmp_path.glob("*.png")) == []

@@ -1,6 +1,7 @@
 """Importing the package is cheap; public names resolve to the documented objects."""
 
 import inspect
+import os
 import pickle
 import subprocess
 import sys
@@ -56,3 +57,26 @@ def test_public_names_resolve_to_functions_and_classes() -> None:
         assert "no_such_name" in str(exc)
     else:
         raise AssertionError("an unknown name must raise AttributeError")
+
+
+def test_cache_folder_set_by_a_parent_is_replaced_but_a_users_is_kept(tmp_path) -> None:
+    code = "import os, quadfield; print(os.environ['NUMBA_CACHE_DIR'])"
+    env = {k: v for k, v in os.environ.items() if "NUMBA_CACHE_DIR" not in k}
+    own = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    ).stdout.strip()
+    assert "numba-" in own
+    inherited = {
+        **env,
+        "NUMBA_CACHE_DIR": "/elsewhere",
+        "QUADFIELD_NUMBA_CACHE_DIR_AUTO": "/elsewhere",
+    }
+    replaced = subprocess.run(
+        [sys.executable, "-c", code], env=inherited, capture_output=True, text=True, check=True
+    ).stdout.strip()
+    assert replaced == own
+    users = {**env, "NUMBA_CACHE_DIR": str(tmp_path)}
+    kept = subprocess.run(
+        [sys.executable, "-c", code], env=users, capture_output=True, text=True, check=True
+    ).stdout.strip()
+    assert kept == str(tmp_path)

@@ -15,6 +15,7 @@ import contextlib
 import json
 import multiprocessing as mp
 import os
+import signal
 import sys
 from multiprocessing.connection import Connection
 from pathlib import Path
@@ -24,22 +25,30 @@ if TYPE_CHECKING:
     from quadfield.sim.result import Result
 
 
-def _draw_in_a_fork(result: Result, out: Path, indices: list[int]) -> tuple[int, int]:
-    """Fork a drawer for the figures at ``indices``; returns (pid, read end of its pipe)."""
+def _draw_in_a_fork(result: Result, out: Path, indices: list[int]) -> tuple[int, int] | None:
+    """Fork a drawer for the figures at ``indices``; returns (pid, read end of its pipe), or
+    None when no process can be forked (the caller then draws them itself)."""
     from quadfield.viz.figures import draw_run_figures
 
     read_end, write_end = os.pipe()
-    pid = os.fork()
-    if pid == 0:  # the second drawer: its figures, answer as JSON, leave without cleanup
+    try:
+        pid = os.fork()
+    except OSError:
         os.close(read_end)
-        answer: dict[str, Any]
+        os.close(write_end)
+        return None
+    if pid == 0:  # the second drawer: its figures, answer as JSON, leave without cleanup
         try:
-            answer = {"ok": [str(p) for p in draw_run_figures(result, out, indices)]}
-        except Exception as exc:
-            answer = {"error": f"{type(exc).__name__}: {exc}"}
-        with os.fdopen(write_end, "w") as pipe:
-            json.dump(answer, pipe)
-        os._exit(0)
+            os.close(read_end)
+            answer: dict[str, Any]
+            try:
+                answer = {"ok": [str(p) for p in draw_run_figures(result, out, indices)]}
+            except Exception as exc:
+                answer = {"error": f"{type(exc).__name__}: {exc}"}
+            with os.fdopen(write_end, "w") as pipe:
+                json.dump(answer, pipe)
+        finally:  # whatever happened (an interrupt included), never unwind into the worker
+            os._exit(0)
     os.close(write_end)
     return pid, read_end
 
@@ -49,17 +58,34 @@ def _collect(pid: int, read_end: int) -> list[Path] | None:
     with os.fdopen(read_end) as pipe:
         text = pipe.read()
     os.waitpid(pid, 0)
-    if not text:
+    try:
+        answer = json.loads(text)
+    except ValueError:  # nothing or half an answer: the drawer died
         return None
-    answer = json.loads(text)
     if "error" in answer:
         raise RuntimeError(answer["error"])
     return [Path(p) for p in answer["ok"]]
 
 
-def _serve(conn: Connection) -> None:
+def _stop_drawer(pid: int, read_end: int) -> None:
+    """Kill a drawer whose answer is no longer wanted and reap it."""
+    with contextlib.suppress(OSError):
+        os.kill(pid, signal.SIGKILL)
+    with contextlib.suppress(OSError):
+        os.waitpid(pid, 0)
+    with contextlib.suppress(OSError):
+        os.close(read_end)
+
+
+def _leave(signum: int, frame: Any) -> None:
+    raise SystemExit(1)  # so that the worker's clean-up (stopping its drawer) runs
+
+
+def _serve(conn: Connection, other_end: Connection) -> None:
     """Worker: import the figures, wait for one (result, folder), draw with a second drawer
     forked for about half of the panels, answer with the paths in ``run_figures`` order."""
+    other_end.close()  # the main process's end: when it goes, ``recv`` sees the end of file
+    signal.signal(signal.SIGTERM, _leave)
     from quadfield.viz.figures import draw_run_figures, share_figures
 
     try:
@@ -69,13 +95,18 @@ def _serve(conn: Connection) -> None:
     if job is None:
         return
     result, out = job
+    drawer = None
     try:
         Path(out).mkdir(parents=True, exist_ok=True)
         mine, theirs = share_figures(result, 2)
-        pid, read_end = _draw_in_a_fork(result, out, theirs)
+        drawer = _draw_in_a_fork(result, out, theirs)
         drawn = dict(zip(mine, draw_run_figures(result, out, mine), strict=True))
-        theirs_drawn = _collect(pid, read_end)
-        if theirs_drawn is None:  # the second drawer was lost: draw its share here
+        theirs_drawn = None
+        if drawer is not None:
+            pid, read_end = drawer
+            drawer = None  # collected below: nothing to stop any more
+            theirs_drawn = _collect(pid, read_end)
+        if theirs_drawn is None:  # no second drawer, or it was lost: draw its share here
             theirs_drawn = draw_run_figures(result, out, theirs)
         drawn.update(zip(theirs, theirs_drawn, strict=True))
         conn.send(("ok", [drawn[i] for i in sorted(drawn)]))
@@ -83,6 +114,17 @@ def _serve(conn: Connection) -> None:
         conn.send(("error", str(exc)))
     except Exception as exc:  # reported to the main process, which raises it
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
+    finally:
+        if drawer is not None:  # this worker failed or was stopped before collecting it
+            _stop_drawer(*drawer)
+
+
+def _usable_cores() -> int:
+    """Cores this process may run on (its affinity, where the platform tells)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
 
 
 class FigureWorker:
@@ -92,12 +134,12 @@ class FigureWorker:
         self._proc: Any = None
         self._conn: Connection | None = None
         self._job: tuple[Result, Path] | None = None
-        if not sys.platform.startswith("linux") or (os.cpu_count() or 1) < 2:
+        if not sys.platform.startswith("linux") or _usable_cores() < 2:
             return
         try:
             ctx = mp.get_context("fork")
             parent, child = ctx.Pipe()
-            self._proc = ctx.Process(target=_serve, args=(child,), daemon=True)
+            self._proc = ctx.Process(target=_serve, args=(child, parent), daemon=True)
             self._proc.start()
             child.close()
             self._conn = parent
@@ -133,9 +175,17 @@ class FigureWorker:
         return draw_run_figures(*self._job)
 
     def close(self) -> None:
-        """Stop the worker without drawing (when the run fails before it has a result)."""
-        if self._proc is not None and self._conn is not None:
+        """Stop the worker (and its drawer) if it is still there: at once when it was drawing,
+        else by telling it there is nothing to draw. Safe to call after ``finish``."""
+        if self._proc is None:
+            return
+        if self._job is not None:
+            self._proc.terminate()  # it stops its drawer on the way out
+        elif self._conn is not None:
             with contextlib.suppress(OSError):
                 self._conn.send(None)
-            self._proc.join(timeout=5)
-            self._proc = None
+        self._proc.join(timeout=5)
+        if self._proc.is_alive():
+            self._proc.kill()
+            self._proc.join()
+        self._proc = None
