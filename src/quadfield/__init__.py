@@ -32,6 +32,14 @@ if TYPE_CHECKING:
 
 __version__ = "0.1.0"
 
+_PLOTS = (
+    "plot_clearance",
+    "plot_outputs",
+    "plot_scan_polar",
+    "plot_scans_xy",
+    "plot_xy",
+    "plot_xz_yz",
+)
 _HOMES = {
     "InputError": "quadfield.errors",
     "Scenario": "quadfield.scenario",
@@ -43,17 +51,7 @@ _HOMES = {
     "simulate": "quadfield.sim",
     "VehicleParams": "quadfield.vehicles",
     "load_preset": "quadfield.vehicles",
-    **{
-        name: "quadfield.viz.figures"
-        for name in (
-            "plot_clearance",
-            "plot_outputs",
-            "plot_scan_polar",
-            "plot_scans_xy",
-            "plot_xy",
-            "plot_xz_yz",
-        )
-    },
+    **dict.fromkeys(_PLOTS, "quadfield.viz.figures"),
 }
 """Where each public name lives. They are imported on first use, so ``import quadfield`` (and
 the command line) starts without loading the compiler, the validation or matplotlib."""

@@ -80,3 +80,7 @@ def test_cache_folder_set_by_a_parent_is_replaced_but_a_users_is_kept(tmp_path) 
         [sys.executable, "-c", code], env=users, capture_output=True, text=True, check=True
     ).stdout.strip()
     assert kept == str(tmp_path)
+
+
+def test_every_lazy_name_is_public_and_every_public_name_lazy() -> None:
+    assert set(quadfield.__all__) - {"__version__"} == set(quadfield._HOMES)
