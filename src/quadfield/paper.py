@@ -92,33 +92,25 @@ def write_figures(runs: PaperRuns, out: Path) -> list[Path]:
             for sim in (1, 2, 3)
         }
         what = f"{gain_set} gains, model (blue) vs chain (red dashed)"
-        paths.append(
-            save(
-                plot_xy(pair[1], title=f"Sim 1 xy, {what} (fig. 6)"),
-                out / f"fig06_sim1_xy_{gain_set}.png",
-            )
+        figures = (
+            (plot_xy, 1, f"Sim 1 xy, {what} (fig. 6)", "fig06_sim1_xy"),
+            (plot_xz_yz, 2, f"Sim 2 xz / yz, {what} (fig. 7)", "fig07_sim2_xz_yz"),
+            (
+                plot_outputs,
+                1,
+                f"Sim 1 [x, y, z, ψ] vs t, {gain_set} gains (fig. 11)",
+                "fig11_sim1_outputs",
+            ),
+            (
+                plot_outputs,
+                2,
+                f"Sim 2 [x, y, z, ψ] vs t, {gain_set} gains (fig. 12)",
+                "fig12_sim2_outputs",
+            ),
+            (plot_xy, 3, f"Sim 3 xy, {what}", "sim3_xy"),
         )
-        paths.append(
-            save(
-                plot_xz_yz(pair[2], title=f"Sim 2 xz / yz, {what} (fig. 7)"),
-                out / f"fig07_sim2_xz_yz_{gain_set}.png",
-            )
-        )
-        paths.append(
-            save(
-                plot_outputs(pair[1], title=f"Sim 1 [x, y, z, ψ] vs t, {gain_set} gains (fig. 11)"),
-                out / f"fig11_sim1_outputs_{gain_set}.png",
-            )
-        )
-        paths.append(
-            save(
-                plot_outputs(pair[2], title=f"Sim 2 [x, y, z, ψ] vs t, {gain_set} gains (fig. 12)"),
-                out / f"fig12_sim2_outputs_{gain_set}.png",
-            )
-        )
-        paths.append(
-            save(plot_xy(pair[3], title=f"Sim 3 xy, {what}"), out / f"sim3_xy_{gain_set}.png")
-        )
+        for plot, sim, title, stem in figures:
+            paths.append(save(plot(pair[sim], title=title), out / f"{stem}_{gain_set}.png"))
     paths.append(save(_k_a_figure(runs), out / "k_a_study.png"))
     return paths
 
