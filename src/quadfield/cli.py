@@ -96,6 +96,7 @@ def _run(
 ) -> None:
     from quadfield.scenario.loader import load_scenario
     from quadfield.sim.simulation import simulate
+    from quadfield.viz.background import FigureError
 
     try:
         if plant not in PLANTS:
@@ -113,15 +114,10 @@ def _run(
     if worker:
         try:
             written += worker.finish()
-        except Exception as exc:  # the CSV and JSON are written already
+        except FigureError as exc:  # the CSV and JSON are written already
             for path in written:
                 _say(f"wrote {path}")
-            text = (
-                str(exc)
-                if str(exc).startswith("drawing the figures failed")
-                else (f"drawing the figures failed: {type(exc).__name__}: {exc}")
-            )
-            err_console.print(Text.assemble(("error:", "bold red"), f" {text}"), soft_wrap=True)
+            err_console.print(Text.assemble(("error:", "bold red"), f" {exc}"), soft_wrap=True)
             raise typer.Exit(code=1) from None
     _print_metrics(result.metrics, f"{sc.name} ({plant})")
     for path in written:

@@ -193,3 +193,13 @@ def test_close_while_drawing_stops_worker_and_drawer(result, tmp_path, monkeypat
     assert not proc.is_alive()
     time.sleep(2.0)
     assert list(tmp_path.glob("*.png")) == []
+
+
+def test_without_fork_a_failure_is_a_figure_error_too(result, tmp_path, monkeypatch):
+    monkeypatch.setattr(background.sys, "platform", "win32")
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    worker = background.FigureWorker()
+    worker.start_drawing(result, blocker / "sub")
+    with pytest.raises(background.FigureError, match=r"drawing the figures failed: \w+Error"):
+        worker.finish()

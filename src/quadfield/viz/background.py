@@ -25,6 +25,10 @@ if TYPE_CHECKING:
     from quadfield.sim.result import Result
 
 
+class FigureError(RuntimeError):
+    """Drawing a run's figures failed; the message says which error, in one line."""
+
+
 def _draw_in_a_fork(result: Result, out: Path, indices: list[int]) -> tuple[int, int] | None:
     """Fork a drawer for the figures at ``indices``; returns (pid, read end of its pipe), or
     None when no process can be forked (the caller then draws them itself)."""
@@ -63,7 +67,7 @@ def _collect(pid: int, read_end: int) -> list[Path] | None:
     except ValueError:  # nothing or half an answer: the drawer died
         return None
     if "error" in answer:
-        raise RuntimeError(answer["error"])
+        raise FigureError(answer["error"])
     return [Path(p) for p in answer["ok"]]
 
 
@@ -110,7 +114,7 @@ def _serve(conn: Connection, other_end: Connection) -> None:
             theirs_drawn = draw_run_figures(result, out, theirs)
         drawn.update(zip(theirs, theirs_drawn, strict=True))
         conn.send(("ok", [drawn[i] for i in sorted(drawn)]))
-    except RuntimeError as exc:  # the second drawer's error, already described
+    except FigureError as exc:  # the second drawer's error, already described
         conn.send(("error", str(exc)))
     except Exception as exc:  # reported to the main process, which raises it
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
@@ -156,7 +160,8 @@ class FigureWorker:
                 self._proc = None
 
     def finish(self) -> list[Path]:
-        """Wait for the figures of ``start_drawing``; returns the paths written."""
+        """Wait for the figures of ``start_drawing``; returns the paths written. Raises
+        FigureError when they could not be drawn."""
         if self._proc is not None and self._conn is not None:
             try:
                 status, payload = self._conn.recv()
@@ -167,12 +172,15 @@ class FigureWorker:
             if status == "ok":
                 return list(payload)
             if status == "error":
-                raise RuntimeError(f"drawing the figures failed: {payload}")
+                raise FigureError(f"drawing the figures failed: {payload}")
         from quadfield.viz.figures import draw_run_figures
 
         if self._job is None:
             raise RuntimeError("finish() before start_drawing()")
-        return draw_run_figures(*self._job)
+        try:
+            return draw_run_figures(*self._job)
+        except Exception as exc:
+            raise FigureError(f"drawing the figures failed: {type(exc).__name__}: {exc}") from exc
 
     def close(self) -> None:
         """Stop the worker (and its drawer) if it is still there: at once when it was drawing,
