@@ -1,7 +1,9 @@
 """Convex obstacle shapes as flat arrays: exact signed distance, ray casting, culling.
 
 A world is ``kinds`` (n,) int64 and ``data`` (n, ROW) float64 with ``ROW = 16``, one row per
-obstacle. Lengths are in metres; unused columns are zero. Row layouts by kind code:
+obstacle. Lengths are in metres; unused columns are zero. Row layouts by kind code (the column
+offsets are named in ``quadfield.world.kinds``: ``SPHERE_CENTER``, ``BOX_ROTATION`` ...; read
+and write rows through them, never through bare numbers):
 
 - ``SPHERE = 0``: ``[cx, cy, cz, r]`` centre (m) and radius (m).
 - ``CYLINDER = 1``: ``[cx, cy, cz, ax, ay, az, r, half_length]`` centre (m), unit axis, radius
@@ -33,7 +35,29 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 from numba import njit
 
-from quadfield.world.kinds import BOX, CAPSULE, CYLINDER, HALFSPACE, KIND_NAMES, ROW, SPHERE
+from quadfield.world.kinds import (
+    BOX,
+    BOX_CENTER,
+    BOX_HALF,
+    BOX_ROTATION,
+    CAPSULE,
+    CAPSULE_A,
+    CAPSULE_B,
+    CAPSULE_RADIUS,
+    CYLINDER,
+    CYLINDER_AXIS,
+    CYLINDER_CENTER,
+    CYLINDER_HALF_LENGTH,
+    CYLINDER_RADIUS,
+    HALFSPACE,
+    HALFSPACE_NORMAL,
+    HALFSPACE_POINT,
+    KIND_NAMES,
+    ROW,
+    SPHERE,
+    SPHERE_CENTER,
+    SPHERE_RADIUS,
+)
 
 CULL_SLACK_M = 1e-9
 """Margin (m) added to bounding radii in the culling tests, so that rounding in the cheap
@@ -126,10 +150,11 @@ def _row_of(data: np.ndarray, i: int) -> tuple:
 @njit(cache=True, error_model="numpy")
 def _sphere_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
     """Signed distance (m) and unit gradient for a SPHERE row (16-tuple); +x at the centre."""
-    wx, wy, wz = px - row[0], py - row[1], pz - row[2]
+    c = SPHERE_CENTER
+    wx, wy, wz = px - row[c], py - row[c + 1], pz - row[c + 2]
     norm = math.sqrt(wx * wx + wy * wy + wz * wz)
     nx, ny, nz = _unit_or(wx, wy, wz, 1.0, 0.0, 0.0)
-    return norm - row[3], nx, ny, nz
+    return norm - row[SPHERE_RADIUS], nx, ny, nz
 
 
 @njit(cache=True, error_model="numpy")
@@ -138,9 +163,10 @@ def _cylinder_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
 
     In the meridian half-plane (radial distance rho, axial coordinate s) the solid is the
     rectangle rho <= r, |s| <= half_length, whose exact distance is that of the solid."""
-    ax, ay, az = row[3], row[4], row[5]
-    radius, half_length = row[6], row[7]
-    wx, wy, wz = px - row[0], py - row[1], pz - row[2]
+    a, c = CYLINDER_AXIS, CYLINDER_CENTER
+    ax, ay, az = row[a], row[a + 1], row[a + 2]
+    radius, half_length = row[CYLINDER_RADIUS], row[CYLINDER_HALF_LENGTH]
+    wx, wy, wz = px - row[c], py - row[c + 1], pz - row[c + 2]
     s = wx * ax + wy * ay + wz * az
     qx, qy, qz = wx - s * ax, wy - s * ay, wz - s * az
     rho = math.sqrt(qx * qx + qy * qy + qz * qz)
@@ -165,11 +191,12 @@ def _box_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
 
     Outside: distance to the box; inside: minus the distance to the nearest face (ties go to
     the first axis, a zero coordinate to the + face)."""
-    hx, hy, hz = row[3], row[4], row[5]
-    r00, r01, r02 = row[6], row[7], row[8]
-    r10, r11, r12 = row[9], row[10], row[11]
-    r20, r21, r22 = row[12], row[13], row[14]
-    wx, wy, wz = px - row[0], py - row[1], pz - row[2]
+    c, h, r = BOX_CENTER, BOX_HALF, BOX_ROTATION
+    hx, hy, hz = row[h], row[h + 1], row[h + 2]
+    r00, r01, r02 = row[r], row[r + 1], row[r + 2]
+    r10, r11, r12 = row[r + 3], row[r + 4], row[r + 5]
+    r20, r21, r22 = row[r + 6], row[r + 7], row[r + 8]
+    wx, wy, wz = px - row[c], py - row[c + 1], pz - row[c + 2]
     qx = r00 * wx + r10 * wy + r20 * wz  # box-frame coordinates: R^T w
     qy = r01 * wx + r11 * wy + r21 * wz
     qz = r02 * wx + r12 * wy + r22 * wz
@@ -198,8 +225,9 @@ def _box_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
 @njit(cache=True, error_model="numpy")
 def _halfspace_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
     """Signed distance (m) to the boundary plane of a HALFSPACE row (16-tuple) and its normal."""
-    nx, ny, nz = row[3], row[4], row[5]
-    d = (px - row[0]) * nx + (py - row[1]) * ny + (pz - row[2]) * nz
+    n, q = HALFSPACE_NORMAL, HALFSPACE_POINT
+    nx, ny, nz = row[n], row[n + 1], row[n + 2]
+    d = (px - row[q]) * nx + (py - row[q + 1]) * ny + (pz - row[q + 2]) * nz
     return d, nx, ny, nz
 
 
@@ -208,8 +236,9 @@ def _capsule_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
     """Signed distance (m) and unit gradient for a CAPSULE row (16-tuple).
 
     On the core segment the gradient is a fixed perpendicular of the segment."""
-    ax, ay, az = row[0], row[1], row[2]
-    ux, uy, uz = row[3] - ax, row[4] - ay, row[5] - az
+    a, b = CAPSULE_A, CAPSULE_B
+    ax, ay, az = row[a], row[a + 1], row[a + 2]
+    ux, uy, uz = row[b] - ax, row[b + 1] - ay, row[b + 2] - az
     wx, wy, wz = px - ax, py - ay, pz - az
     length2 = ux * ux + uy * uy + uz * uz
     t = 0.0
@@ -218,7 +247,7 @@ def _capsule_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
     vx, vy, vz = wx - t * ux, wy - t * uy, wz - t * uz
     norm = math.sqrt(vx * vx + vy * vy + vz * vz)
     nx, ny, nz = _unit_or_perpendicular(vx, vy, vz, ux, uy, uz)
-    return norm - row[6], nx, ny, nz
+    return norm - row[CAPSULE_RADIUS], nx, ny, nz
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -295,9 +324,10 @@ def _cylinder_ray(
 ) -> float:
     """Entry distance (m) of the ray into a CYLINDER row (16-tuple): the interval inside the
     infinite side surface (a quadratic) intersected with the slab between the caps."""
-    ax, ay, az = row[3], row[4], row[5]
-    radius, half_length = row[6], row[7]
-    wx, wy, wz = ox - row[0], oy - row[1], oz - row[2]
+    a, c = CYLINDER_AXIS, CYLINDER_CENTER
+    ax, ay, az = row[a], row[a + 1], row[a + 2]
+    radius, half_length = row[CYLINDER_RADIUS], row[CYLINDER_HALF_LENGTH]
+    wx, wy, wz = ox - row[c], oy - row[c + 1], oz - row[c + 2]
     s0 = wx * ax + wy * ay + wz * az
     sd = dx * ax + dy * ay + dz * az
     px, py, pz = wx - s0 * ax, wy - s0 * ay, wz - s0 * az  # radial part of the origin
@@ -370,11 +400,12 @@ def _box_ray(
     dz: float,
 ) -> float:
     """Entry distance (m) of the ray into a BOX row (16-tuple) by slabs in the box frame."""
-    hx, hy, hz = row[3], row[4], row[5]
-    r00, r01, r02 = row[6], row[7], row[8]
-    r10, r11, r12 = row[9], row[10], row[11]
-    r20, r21, r22 = row[12], row[13], row[14]
-    wx, wy, wz = ox - row[0], oy - row[1], oz - row[2]
+    c, h, r = BOX_CENTER, BOX_HALF, BOX_ROTATION
+    hx, hy, hz = row[h], row[h + 1], row[h + 2]
+    r00, r01, r02 = row[r], row[r + 1], row[r + 2]
+    r10, r11, r12 = row[r + 3], row[r + 4], row[r + 5]
+    r20, r21, r22 = row[r + 6], row[r + 7], row[r + 8]
+    wx, wy, wz = ox - row[c], oy - row[c + 1], oz - row[c + 2]
     lox = r00 * wx + r10 * wy + r20 * wz
     loy = r01 * wx + r11 * wy + r21 * wz
     loz = r02 * wx + r12 * wy + r22 * wz
@@ -402,8 +433,9 @@ def _halfspace_ray(
     dz: float,
 ) -> float:
     """Distance (m) along the ray to the boundary plane of a HALFSPACE row (16-tuple)."""
-    nx, ny, nz = row[3], row[4], row[5]
-    height = (ox - row[0]) * nx + (oy - row[1]) * ny + (oz - row[2]) * nz
+    n, q = HALFSPACE_NORMAL, HALFSPACE_POINT
+    nx, ny, nz = row[n], row[n + 1], row[n + 2]
+    height = (ox - row[q]) * nx + (oy - row[q + 1]) * ny + (oz - row[q + 2]) * nz
     if height <= 0.0:
         return 0.0
     closing = dx * nx + dy * ny + dz * nz
@@ -424,9 +456,10 @@ def _capsule_ray(
 ) -> float:
     """Entry distance (m) of the ray into a CAPSULE row (16-tuple): the first of the side entry
     (when it lands between the end points) and the entries into the two end spheres."""
-    ax, ay, az = row[0], row[1], row[2]
-    bx, by, bz = row[3], row[4], row[5]
-    radius = row[6]
+    a, b = CAPSULE_A, CAPSULE_B
+    ax, ay, az = row[a], row[a + 1], row[a + 2]
+    bx, by, bz = row[b], row[b + 1], row[b + 2]
+    radius = row[CAPSULE_RADIUS]
     ux, uy, uz = bx - ax, by - ay, bz - az
     wx, wy, wz = ox - ax, oy - ay, oz - az
     length2 = ux * ux + uy * uy + uz * uz
@@ -485,7 +518,10 @@ def ray_distance(
     kind = kinds[i]
     row = _row_of(data, i)
     if kind == SPHERE:
-        return _sphere_entry(row[0], row[1], row[2], row[3], ox, oy, oz, dx, dy, dz)
+        c = SPHERE_CENTER
+        return _sphere_entry(
+            row[c], row[c + 1], row[c + 2], row[SPHERE_RADIUS], ox, oy, oz, dx, dy, dz
+        )
     if kind == CYLINDER:
         return _cylinder_ray(row, ox, oy, oz, dx, dy, dz)
     if kind == BOX:
@@ -509,23 +545,25 @@ def bounding_sphere(kinds: np.ndarray, data: np.ndarray, i: int) -> tuple:
     centre or plane point). ``kinds`` (n,), ``data`` (n, 16)."""
     kind = kinds[i]
     if kind == SPHERE:
-        return data[i, 0], data[i, 1], data[i, 2], data[i, 3]
+        c = SPHERE_CENTER
+        return data[i, c], data[i, c + 1], data[i, c + 2], data[i, SPHERE_RADIUS]
     if kind == CYLINDER:
-        r, h = data[i, 6], data[i, 7]
-        return data[i, 0], data[i, 1], data[i, 2], math.sqrt(r * r + h * h)
+        c = CYLINDER_CENTER
+        r, h = data[i, CYLINDER_RADIUS], data[i, CYLINDER_HALF_LENGTH]
+        return data[i, c], data[i, c + 1], data[i, c + 2], math.sqrt(r * r + h * h)
     if kind == BOX:
-        hx, hy, hz = data[i, 3], data[i, 4], data[i, 5]
-        return data[i, 0], data[i, 1], data[i, 2], math.sqrt(hx * hx + hy * hy + hz * hz)
+        c, e = BOX_CENTER, BOX_HALF
+        hx, hy, hz = data[i, e], data[i, e + 1], data[i, e + 2]
+        return data[i, c], data[i, c + 1], data[i, c + 2], math.sqrt(hx * hx + hy * hy + hz * hz)
     if kind == CAPSULE:
-        ux, uy, uz = data[i, 3] - data[i, 0], data[i, 4] - data[i, 1], data[i, 5] - data[i, 2]
+        a, b = CAPSULE_A, CAPSULE_B
+        ax, ay, az = data[i, a], data[i, a + 1], data[i, a + 2]
+        ux, uy, uz = data[i, b] - ax, data[i, b + 1] - ay, data[i, b + 2] - az
         half = 0.5 * math.sqrt(ux * ux + uy * uy + uz * uz)
-        return (
-            data[i, 0] + 0.5 * ux,
-            data[i, 1] + 0.5 * uy,
-            data[i, 2] + 0.5 * uz,
-            half + data[i, 6],
-        )
-    return data[i, 0], data[i, 1], data[i, 2], math.inf
+        return ax + 0.5 * ux, ay + 0.5 * uy, az + 0.5 * uz, half + data[i, CAPSULE_RADIUS]
+    # a half-space (or an unknown kind): the plane point, unbounded
+    c = HALFSPACE_POINT
+    return data[i, c], data[i, c + 1], data[i, c + 2], math.inf
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -630,8 +668,8 @@ def _unit3(name: str, value: Sequence[float] | np.ndarray) -> np.ndarray:
 def row_for_sphere(center: Sequence[float] | np.ndarray, radius: float) -> tuple[int, np.ndarray]:
     """``(SPHERE, row (16,))`` for a sphere of centre (3,) (m) and radius (m) > 0."""
     row = np.zeros(ROW)
-    row[0:3] = _vector3("sphere center", center)
-    row[3] = _positive("sphere radius", radius)
+    row[SPHERE_CENTER : SPHERE_CENTER + 3] = _vector3("sphere center", center)
+    row[SPHERE_RADIUS] = _positive("sphere radius", radius)
     return SPHERE, row
 
 
@@ -645,10 +683,10 @@ def row_for_cylinder(
     (normalised here; must be non-zero), radius (m) > 0 and half length (m) > 0 along the axis
     (``inf``, the default, for an infinite cylinder)."""
     row = np.zeros(ROW)
-    row[0:3] = _vector3("cylinder center", center)
-    row[3:6] = _unit3("cylinder axis", axis)
-    row[6] = _positive("cylinder radius", radius)
-    row[7] = _positive("cylinder half_length", half_length, allow_inf=True)
+    row[CYLINDER_CENTER : CYLINDER_CENTER + 3] = _vector3("cylinder center", center)
+    row[CYLINDER_AXIS : CYLINDER_AXIS + 3] = _unit3("cylinder axis", axis)
+    row[CYLINDER_RADIUS] = _positive("cylinder radius", radius)
+    row[CYLINDER_HALF_LENGTH] = _positive("cylinder half_length", half_length, allow_inf=True)
     return CYLINDER, row
 
 
@@ -686,9 +724,9 @@ def row_for_box(
             u, _, vt = np.linalg.svd(matrix)
             matrix = u @ vt
     row = np.zeros(ROW)
-    row[0:3] = _vector3("box center", center)
-    row[3:6] = extents
-    row[6:15] = matrix.reshape(9)
+    row[BOX_CENTER : BOX_CENTER + 3] = _vector3("box center", center)
+    row[BOX_HALF : BOX_HALF + 3] = extents
+    row[BOX_ROTATION : BOX_ROTATION + 9] = matrix.reshape(9)
     return BOX, row
 
 
@@ -698,8 +736,8 @@ def row_for_halfspace(
     """``(HALFSPACE, row (16,))`` for the solid behind the plane through ``point`` (3,) (m) with
     outward ``normal`` (3,) (normalised here; must be non-zero)."""
     row = np.zeros(ROW)
-    row[0:3] = _vector3("halfspace point", point)
-    row[3:6] = _unit3("halfspace normal", normal)
+    row[HALFSPACE_POINT : HALFSPACE_POINT + 3] = _vector3("halfspace point", point)
+    row[HALFSPACE_NORMAL : HALFSPACE_NORMAL + 3] = _unit3("halfspace normal", normal)
     return HALFSPACE, row
 
 
@@ -709,9 +747,9 @@ def row_for_capsule(
     """``(CAPSULE, row (16,))`` for the points within ``radius`` (m) > 0 of the segment from
     ``a`` (3,) to ``b`` (3,) (m); a == b gives a sphere."""
     row = np.zeros(ROW)
-    row[0:3] = _vector3("capsule a", a)
-    row[3:6] = _vector3("capsule b", b)
-    row[6] = _positive("capsule radius", radius)
+    row[CAPSULE_A : CAPSULE_A + 3] = _vector3("capsule a", a)
+    row[CAPSULE_B : CAPSULE_B + 3] = _vector3("capsule b", b)
+    row[CAPSULE_RADIUS] = _positive("capsule radius", radius)
     return CAPSULE, row
 
 
