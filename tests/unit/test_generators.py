@@ -7,6 +7,7 @@ independently of the generators' own checks and of quadfield's kernels.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 import tomllib
 
@@ -15,17 +16,22 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+from quadfield.errors import InputError
 from quadfield.scenario import toml_writer
 from quadfield.world import generators
 from quadfield.world.generators import (
     GENERATORS,
+    PARAMETERS,
     World,
     concave_trap,
+    describe_generator,
     generate,
     goal_near_obstacle,
     narrow_passage,
+    parameter_docs,
     poisson_forest,
     random_spheres,
+    summary,
     world_to_scenario_dict,
 )
 
@@ -530,40 +536,205 @@ def test_random_spheres_property(seed, count, radii, size, clearance):
 
 
 @pytest.mark.parametrize(
-    ("name", "params", "match"),
+    ("name", "params", "key", "words"),
     [
-        ("poisson_forest", {"density_per_m2": -0.1}, "density_per_m2.*at least 0"),
-        ("poisson_forest", {"density_per_m2": math.nan}, "density_per_m2.*not finite"),
-        ("poisson_forest", {"density_per_m2": "0.1"}, "density_per_m2.*expected a number"),
-        ("poisson_forest", {"density_per_m2": 1e9}, "density_per_m2.*more than"),
-        ("poisson_forest", {"region_m": ((0, 0), (0, 20))}, r"region_m\[0\].*empty"),
-        ("poisson_forest", {"region_m": ((0, 20), (5, 1))}, r"region_m\[1\].*empty"),
-        ("poisson_forest", {"region_m": ((0, 20),)}, "region_m.*2 .min, max. pairs"),
-        ("poisson_forest", {"radius_range_m": (0.6, 0.2)}, "radius_range_m.*reversed"),
-        ("poisson_forest", {"radius_range_m": (0.0, 0.2)}, r"radius_range_m\[0\].*greater"),
-        ("poisson_forest", {"radius_range_m": 0.3}, "radius_range_m.*pair"),
-        ("poisson_forest", {"clearance_m": -1.0}, "clearance_m"),
-        ("poisson_forest", {"trees": 3}, "trees.*unknown parameter"),
-        ("random_spheres", {"count": -1}, "count"),
-        ("random_spheres", {"count": 2.5}, "count.*integer"),
-        ("random_spheres", {"count": True}, "count.*integer"),
-        ("random_spheres", {"region_m": ((0, 20), (0, 20))}, "region_m.*3"),
-        ("random_spheres", {"region_m": ((0, 20), (0, 20), (3, 3))}, r"region_m\[2\].*empty"),
-        ("concave_trap", {"width_m": 0.0}, "width_m"),
-        ("concave_trap", {"depth_m": -1.0}, "depth_m"),
-        ("concave_trap", {"start_m": (0, 0)}, "start_m"),
-        ("concave_trap", {"heading_rad": math.inf}, "heading_rad"),
-        ("narrow_passage", {"gap_m": 0.0}, "gap_m"),
-        ("narrow_passage", {"wall_length_m": -2.0}, "wall_length_m"),
-        ("goal_near_obstacle", {"radius_m": 0.0}, "radius_m"),
-        ("goal_near_obstacle", {"offset_m": -0.1}, "offset_m"),
+        (
+            "poisson_forest",
+            {"density_per_m2": -0.1},
+            "density_per_m2",
+            ["greater than or equal to 0"],
+        ),
+        ("poisson_forest", {"density_per_m2": math.nan}, "density_per_m2", ["finite", "nan"]),
+        ("poisson_forest", {"density_per_m2": -math.inf}, "density_per_m2", ["finite"]),
+        ("poisson_forest", {"density_per_m2": "0.1"}, "density_per_m2", ["number", "'0.1'"]),
+        ("poisson_forest", {"density_per_m2": True}, "density_per_m2", ["number", "True"]),
+        ("poisson_forest", {"density_per_m2": 1e9}, "density_per_m2", ["more than 100000"]),
+        ("poisson_forest", {"density_per_m2": 10**400}, "density_per_m2", ["number"]),
+        ("poisson_forest", {"region_m": ((0, 0), (0, 20))}, "region_m[0]", ["empty"]),
+        ("poisson_forest", {"region_m": ((0, 20), (5, 1))}, "region_m[1]", ["empty"]),
+        ("poisson_forest", {"region_m": ((0, 20),)}, "region_m", ["[[xmin, xmax], [ymin, ymax]]"]),
+        ("poisson_forest", {"region_m": []}, "region_m", ["[[xmin, xmax], [ymin, ymax]]"]),
+        ("poisson_forest", {"region_m": ((0, 20), (0, "x"))}, "region_m[1][1]", ["number"]),
+        ("poisson_forest", {"region_m": ((-1e308, 1e308), (0, 1))}, "density_per_m2", ["inf"]),
+        ("poisson_forest", {"radius_range_m": (0.6, 0.2)}, "radius_range_m", ["reversed"]),
+        ("poisson_forest", {"radius_range_m": (0.0, 0.2)}, "radius_range_m[0]", ["greater"]),
+        ("poisson_forest", {"radius_range_m": 0.3}, "radius_range_m", ["[low, high]", "0.3"]),
+        ("poisson_forest", {"radius_range_m": (0.1, 0.2, 0.3)}, "radius_range_m", ["[low, high]"]),
+        ("poisson_forest", {"radius_range_m": {"low": 0.1}}, "radius_range_m", ["[low, high]"]),
+        ("poisson_forest", {"clearance_m": -1.0}, "clearance_m", ["greater than or equal to 0"]),
+        ("poisson_forest", {"altitude_m": [7.0]}, "altitude_m", ["number"]),
+        ("poisson_forest", {"trees": 3}, "trees", ["unknown parameter", "density_per_m2"]),
+        ("random_spheres", {"count": -1}, "count", ["greater than or equal to 0"]),
+        ("random_spheres", {"count": 2.5}, "count", ["integer"]),
+        ("random_spheres", {"count": 2.0}, "count", ["integer"]),
+        ("random_spheres", {"count": True}, "count", ["integer"]),
+        ("random_spheres", {"count": 10**6}, "count", ["less than or equal to 100000"]),
+        ("random_spheres", {"count": "20"}, "count", ["integer"]),
+        ("random_spheres", {"region_m": ((0, 20), (0, 20))}, "region_m", ["[zmin, zmax]]"]),
+        ("random_spheres", {"region_m": ((0, 20), (0, 20), (3, 3))}, "region_m[2]", ["empty"]),
+        ("random_spheres", {"region_m": "box"}, "region_m", ["[[xmin, xmax]"]),
+        ("concave_trap", {"width_m": 0.0}, "width_m", ["greater than 0"]),
+        ("concave_trap", {"depth_m": -1.0}, "depth_m", ["greater than 0"]),
+        ("concave_trap", {"start_m": (0, 0)}, "start_m", ["[x, y, z]"]),
+        ("concave_trap", {"start_m": (0, 0, math.nan)}, "start_m[2]", ["finite"]),
+        ("concave_trap", {"heading_rad": math.inf}, "heading_rad", ["finite"]),
+        ("concave_trap", {"heading_rad": 1e3}, "heading_rad", ["less than or equal to 100"]),
+        ("concave_trap", {"heading_rad": "north"}, "heading_rad", ["number"]),
+        ("narrow_passage", {"gap_m": 0.0}, "gap_m", ["greater than 0"]),
+        ("narrow_passage", {"gap_m": 10.0}, "gap_m", ["does not fit"]),
+        ("narrow_passage", {"wall_length_m": -2.0}, "wall_length_m", ["greater than 0"]),
+        ("goal_near_obstacle", {"radius_m": 0.0}, "radius_m", ["greater than 0"]),
+        ("goal_near_obstacle", {"offset_m": -0.1}, "offset_m", ["greater than 0"]),
+        ("goal_near_obstacle", {"offset_m": 3.0}, "offset_m", ["rho_max_m = 3.0 m"]),
+        ("goal_near_obstacle", {"obstacle": "box"}, "obstacle", ["'cylinder' or 'sphere'", "box"]),
     ],
 )
-def test_bad_parameters_are_value_errors(name, params, match):
-    with pytest.raises(ValueError, match=match) as info:
+def test_bad_parameters_are_input_errors_naming_generator_and_key(name, params, key, words):
+    with pytest.raises(InputError) as info:
         generate(name, 0, **params)
-    assert f"generator '{name}'" in str(info.value)
-    assert "\n" not in str(info.value)
+    err = info.value
+    assert isinstance(err, ValueError)
+    assert err.where == f"generator '{name}'"
+    assert err.key == key, err.message
+    for word in words:
+        assert word in err.problem, err.message
+    assert str(err) == f"generator '{name}': key '{key}': {err.problem}"
+    assert "\n" not in str(err)
+
+
+def test_geometry_refusal_names_the_nearest_surface():
+    """A 1.5 m pocket puts the start 0.75 m from both arms: the first arm (obstacle 1) is named,
+    with the distance the geometry gives."""
+    with pytest.raises(
+        InputError,
+        match=r"start \(0, 0, 7\) m 0.75 m from the surface of "
+        r"obstacle 1 \(box\), less than clearance_m = 1.0 m",
+    ):
+        concave_trap(width_m=1.5)
+    with pytest.raises(InputError, match=r"goal \(10, 0, 7\) m 0.7 m .* obstacle 0 \(cylinder\)"):
+        goal_near_obstacle(offset_m=0.2)
+
+
+def test_several_problems_are_counted():
+    with pytest.raises(InputError) as info:
+        generate("concave_trap", 0, width_m=-1.0, depth_m="deep", thickness_m=math.nan)
+    assert info.value.key == "width_m"
+    assert info.value.problem.endswith("(and 2 more problems)")
+
+
+def test_a_long_bad_value_is_shortened_in_the_message():
+    with pytest.raises(InputError) as info:
+        generate("random_spheres", 0, count=list(range(1000)))
+    assert info.value.key == "count"
+    assert len(info.value.message) < 200 and info.value.message.endswith("...)")
+
+
+@pytest.mark.parametrize("name", sorted(GENERATORS))
+def test_numpy_numbers_give_the_same_world_as_python_numbers(name):
+    defaults = PARAMETERS[name]().model_dump()
+    numbers = {k: v for k, v in defaults.items() if type(v) in (int, float)}
+    # np.float32 where it holds the value exactly (not a float subclass, unlike np.float64)
+    as_numpy = {
+        k: np.int64(v)
+        if type(v) is int
+        else np.float32(v)
+        if float(np.float32(v)) == v
+        else np.float64(v)
+        for k, v in numbers.items()
+    }
+    assert any(type(v) is np.float32 for v in as_numpy.values())
+    world = generate(name, np.int64(3), **{**as_numpy, **SEEDED[name]})
+    assert world == generate(name, 3, **SEEDED[name])
+    assert type(world.seed) is int and all(type(v) is float for v in world.start_m)
+    assert all(type(world.params[k]) is type(v) for k, v in numbers.items())
+
+
+@pytest.mark.parametrize("name", ["concave_trap", "narrow_passage", "goal_near_obstacle"])
+def test_random_heading_is_drawn_from_the_seed_like_none(name):
+    for seed in range(3):
+        drawn = generate(name, seed, heading_rad="random")
+        assert drawn == generate(name, seed, heading_rad=None)
+        assert -math.pi <= drawn.params["heading_rad"] < math.pi
+    assert generate(name, 0, heading_rad="random") != generate(name, 1, heading_rad="random")
+
+
+# --- parameter models and their documentation ------------------------------------------------
+
+
+@pytest.mark.parametrize("name", sorted(GENERATORS))
+def test_model_fields_are_the_keyword_arguments_with_the_same_defaults(name):
+    signature = inspect.signature(GENERATORS[name])
+    keywords = {
+        p.name: p.default
+        for p in signature.parameters.values()
+        if p.kind is inspect.Parameter.KEYWORD_ONLY
+    }
+    model = PARAMETERS[name]
+    assert list(model.model_fields) == list(keywords)
+    defaults = model().model_dump()
+    for key, default in keywords.items():
+        assert defaults[key] == default, key
+    params = generate(name, 0).params  # what the generator used, without arguments
+    assert {k: params[k] for k in defaults} == defaults
+
+
+@pytest.mark.parametrize("name", sorted(GENERATORS))
+def test_describe_lists_every_parameter_with_its_default_and_unit(name):
+    text = describe_generator(name)
+    assert text.startswith(f"{name}: {PARAMETERS[name].summary}\n")
+    keywords = {
+        p.name: p.default
+        for p in inspect.signature(GENERATORS[name]).parameters.values()
+        if p.kind is inspect.Parameter.KEYWORD_ONLY
+    }
+    docs = parameter_docs(name)
+    assert [d.key for d in docs] == list(keywords)
+    for doc in docs:
+        # the default is printed as TOML that reads back as the signature's default
+        value = tomllib.loads(f"v = {doc.default}")["v"]
+        expected = keywords[doc.key]
+        if isinstance(expected, tuple):
+            value = json_tuples(value)
+        assert value == expected, doc
+        unit = doc.key.rsplit("_", 1)[-1] if doc.key != "density_per_m2" else "1/m^2"
+        if doc.key in ("count", "obstacle"):
+            assert doc.unit == ""
+        else:
+            assert doc.unit == unit, doc
+        assert doc.meaning and doc.accepts
+        line = f"  {doc.key} = {doc.default}" + (f"  ({doc.unit})" if doc.unit else "")
+        assert line + "\n" in text
+        assert f"      {doc.meaning}; accepts {doc.accepts}\n" in text
+
+
+def json_tuples(value):
+    """Lists as tuples, nested."""
+    return tuple(json_tuples(v) for v in value) if isinstance(value, list) else value
+
+
+def test_described_bounds_are_the_enforced_ones():
+    """The bounds printed for scalar parameters are what the models refuse just past them."""
+    checked = 0
+    for name in GENERATORS:
+        for doc in parameter_docs(name):
+            for bound, inside, outside in ((">= 0", 0.0, -1e-12), ("> 0", 1e-12, 0.0)):
+                if doc.accepts == bound:
+                    checked += 1
+                    with pytest.raises(InputError) as info:
+                        generate(name, 0, **{doc.key: outside})
+                    assert info.value.key == doc.key
+                    try:
+                        generate(name, 0, **{doc.key: inside})
+                    except InputError as exc:  # a geometric refusal, not a bound
+                        assert exc.key != doc.key or "greater" not in exc.problem
+    assert checked >= 15
+
+
+def test_summaries_are_whole_sentences():
+    for name in GENERATORS:
+        text = summary(name)
+        assert text == PARAMETERS[name].summary
+        assert text[0].isupper() and text.endswith(".") and "\n" not in text and "``" not in text
 
 
 def test_unknown_generator_and_bad_seed():
@@ -591,22 +762,31 @@ def test_unknown_generator_and_bad_seed():
             "clearance_m",
             "heading_rad",
             "thickness_m",
+            "start_m",
+            "obstacle",
         ]
     ),
     value=st.one_of(
         st.floats(allow_nan=True, allow_infinity=True),
         st.integers(-10, 10),
+        st.integers(-(2**80), 2**80),
         st.tuples(st.floats(-5, 5), st.floats(-5, 5)),
         st.tuples(*(st.tuples(st.floats(-5, 30), st.floats(-5, 30)),) * 3),
+        st.lists(st.floats(-1e308, 1e308), max_size=4),
+        st.dictionaries(st.text(max_size=3), st.integers(), max_size=2),
+        st.booleans(),
         st.none(),
         st.text(max_size=3),
+        st.sampled_from(["random", "sphere", "1.0", ""]),
     ),
 )
-def test_any_parameter_gives_a_world_or_a_value_error(name, key, value):
+def test_any_parameter_gives_a_world_or_one_input_error(name, key, value):
     try:
         world = generate(name, 1, **{key: value})
-    except ValueError as exc:
-        assert str(exc).startswith(f"generator '{name}'")
+    except InputError as exc:
+        assert exc.where == f"generator '{name}'"
+        assert exc.key == key or (exc.key or "").startswith(f"{key}[") or exc.key is None
+        assert "\n" not in str(exc)
         return
     assert_clear(world, world.params["clearance_m"])
 
@@ -668,11 +848,7 @@ def test_sphere_and_cylinder_worlds_load_as_scenarios(tmp_path, name, params):
 
 
 def test_box_worlds_load_as_scenarios(tmp_path):
-    """With boxes in the scenario schema, the trap and the passage are valid scenarios too."""
-    from quadfield.scenario import schema
-
-    if not hasattr(schema, "Box"):
-        pytest.skip("this scenario schema has no box obstacles")
+    """The trap and the passage (boxes) are valid scenarios too."""
     import quadfield
 
     for world in (concave_trap(heading_rad=0.5), narrow_passage(gap_offset_m=1.0)):

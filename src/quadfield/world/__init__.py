@@ -9,7 +9,7 @@ from quadfield._lazy import lazy_exports
 from quadfield.world.kinds import BOX, CAPSULE, CYLINDER, HALFSPACE, SPHERE
 
 if TYPE_CHECKING:
-    from quadfield.world.obstacles import empty_world, world_arrays
+    from quadfield.world.obstacles import ObstacleError, empty_world, world_arrays
     from quadfield.world.shapes import cast_ray, distance_to, nearest
 
 __all__ = [
@@ -18,6 +18,7 @@ __all__ = [
     "CYLINDER",
     "HALFSPACE",
     "SPHERE",
+    "ObstacleError",
     "cast_ray",
     "distance_to",
     "empty_world",
@@ -30,6 +31,7 @@ __getattr__, __dir__ = lazy_exports(
         "cast_ray": "quadfield.world.shapes",
         "distance_to": "quadfield.world.shapes",
         "nearest": "quadfield.world.shapes",
+        "ObstacleError": "quadfield.world.obstacles",
         "empty_world": "quadfield.world.obstacles",
         "world_arrays": "quadfield.world.obstacles",
     },

@@ -6,8 +6,15 @@ world; randomness comes only from ``numpy.random.default_rng(seed)``.
 
 Start and goal are guaranteed to lie outside every obstacle inflated by ``clearance_m``
 (default 1.0 m: the vehicle's 0.5 m bounding sphere plus a 0.5 m margin; up to 1e-9 m of
-rounding): the generators remove or redraw obstacles to make it so, or refuse the parameters
-with an ``InputError`` (a ``ValueError``) when they cannot.
+rounding; checked with the exact distances of ``world.shapes``): the generators remove or redraw
+obstacles to make it so, or refuse the parameters with an ``InputError`` (a ``ValueError``) when
+they cannot.
+
+Each generator's parameters are a pydantic model (``PARAMETERS``: ``PoissonForest``,
+``RandomSpheres`` ...) whose fields carry the defaults, units and meaning
+(``describe_generator`` prints them; ``quadfield world NAME --describe``). As in scenarios,
+unknown keys are errors, numbers are numbers (never strings or booleans) and NaN and inf are
+refused; a bad value raises one ``InputError`` naming the generator, the key and the problem.
 
 Obstacle dicts produced here::
 
@@ -30,15 +37,28 @@ The generators:
 from __future__ import annotations
 
 import dataclasses
-import inspect
+import json
 import math
-import operator
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Annotated, Any, ClassVar, Literal, NamedTuple, TypeVar
 
+import annotated_types
 import numpy as np
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    TypeAdapter,
+    ValidationError,
+    model_validator,
+)
+from pydantic_core import PydanticCustomError
 
 from quadfield.errors import InputError
+from quadfield.world.obstacles import ObstacleError, world_arrays
+from quadfield.world.shapes import nearest
 
 DEFAULT_CLEARANCE_M = 1.0
 """Default clearance of start and goal (m): 0.5 m bounding sphere plus a 0.5 m margin."""
@@ -73,131 +93,366 @@ class World:
     params: dict[str, Any]
 
 
-# --- parameter checks ------------------------------------------------------------------------
+# --- parameter models ------------------------------------------------------------------------
+
+
+def _plain_number(value: Any) -> Any:
+    """numpy scalars as Python numbers (a numpy bool stays as it is, and is refused)."""
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating):
+        return float(value)
+    return value
+
+
+Num = Annotated[float, Field(strict=True), BeforeValidator(_plain_number)]
+"""A number: int or float (numpy scalars too), never a string or a bool; finite (the models
+refuse NaN and inf)."""
+Positive = Annotated[Num, Field(gt=0.0)]
+NonNegative = Annotated[Num, Field(ge=0.0)]
+Count = Annotated[int, Field(strict=True, ge=0, le=MAX_OBSTACLES), BeforeValidator(_plain_number)]
+
+
+def _ordered(pair: tuple[float, float]) -> tuple[float, float]:
+    if pair[0] > pair[1]:
+        raise PydanticCustomError(
+            "reversed",
+            "reversed: low {low} m is greater than high {high} m",
+            {"low": pair[0], "high": pair[1]},
+        )
+    return pair
+
+
+def _nonempty(pair: tuple[float, float]) -> tuple[float, float]:
+    if not pair[0] < pair[1]:
+        raise PydanticCustomError(
+            "empty",
+            "empty: min {low} m is not less than max {high} m",
+            {"low": pair[0], "high": pair[1]},
+        )
+    return pair
+
+
+def _random_is_none(value: Any) -> Any:
+    return None if value == "random" else value
+
+
+RadiusRange = Annotated[tuple[Positive, Positive], AfterValidator(_ordered)]
+"""Radii (low, high) (m) with 0 < low <= high."""
+Interval = Annotated[tuple[Num, Num], AfterValidator(_nonempty)]
+"""One axis (min, max) (m) of a region, min < max."""
+Point = tuple[Num, Num, Num]
+"""A position (x, y, z) (m)."""
+Heading = Annotated[
+    Annotated[Num, Field(ge=-100.0, le=100.0)] | None, BeforeValidator(_random_is_none)
+]
+"""A heading (rad) within +-100 rad, or None (or "random") to draw it from the seed."""
+
+
+def param(default: Any, unit: str, meaning: str, *, shape: str = "", accepts: str = "") -> Any:
+    """A generator parameter's pydantic ``Field``: its default (SI units), its unit (``"m"``,
+    ``"1/m^2"``; empty for a pure number), what it means and, for a list, the shape it takes
+    (``"[low, high]"``); ``accepts`` says what values it takes where the type's own bounds do
+    not. ``describe_generator`` prints them; errors quote the shape."""
+    return Field(
+        default,
+        description=meaning,
+        json_schema_extra={"unit": unit, "shape": shape, "accepts": accepts},
+    )
+
+
+def _cross(key: str, problem: str) -> PydanticCustomError:
+    """A check across parameters, blamed on ``key``."""
+    return PydanticCustomError("cross", "{problem}", {"key": key, "problem": problem})
+
+
+class GeneratorParams(BaseModel):
+    """Base of the generators' parameter models: unknown keys, NaN and inf are errors, numbers
+    are numbers (never strings or booleans), defaults are checked too. SI units (m, rad)."""
+
+    model_config = ConfigDict(
+        extra="forbid", allow_inf_nan=False, frozen=True, validate_default=True
+    )
+
+    summary: ClassVar[str] = ""
+    """What the generator builds, one sentence (for listings)."""
+
+
+class PoissonForest(GeneratorParams):
+    """Parameters of ``poisson_forest``."""
+
+    summary: ClassVar[str] = (
+        "Infinite vertical cylinders at the points of a homogeneous Poisson process over a "
+        "region (a forest), start and goal outside its two x-sides."
+    )
+
+    density_per_m2: NonNegative = param(
+        0.1, "1/m^2", "mean number of trees per unit area of the region"
+    )
+    radius_range_m: RadiusRange = param(
+        (0.2, 0.6),
+        "m",
+        "tree radii, drawn uniformly in [low, high]",
+        shape="[low, high]",
+        accepts="[low, high] with 0 < low <= high",
+    )
+    region_m: tuple[Interval, Interval] = param(
+        ((0.0, 20.0), (0.0, 20.0)),
+        "m",
+        "where the tree axes stand (uniformly)",
+        shape="[[xmin, xmax], [ymin, ymax]]",
+        accepts="[[xmin, xmax], [ymin, ymax]] with min < max",
+    )
+    clearance_m: NonNegative = param(
+        DEFAULT_CLEARANCE_M,
+        "m",
+        "trees whose surface comes this close to start or goal are removed",
+    )
+    standoff_m: NonNegative = param(
+        1.0, "m", "start before xmin and goal after xmax by this much, at mid-y"
+    )
+    altitude_m: Num = param(DEFAULT_ALTITUDE_M, "m", "height z of start and goal")
+
+    @model_validator(mode="after")
+    def _not_too_many(self) -> PoissonForest:
+        (x0, x1), (y0, y1) = self.region_m
+        area = (x1 - x0) * (y1 - y0)
+        expected = self.density_per_m2 * area
+        if not expected <= MAX_OBSTACLES:
+            raise _cross(
+                "density_per_m2",
+                f"{self.density_per_m2} /m^2 over {area:.6g} m^2 expects {expected:.6g} trees, "
+                f"more than {MAX_OBSTACLES}",
+            )
+        return self
+
+
+class RandomSpheres(GeneratorParams):
+    """Parameters of ``random_spheres``."""
+
+    summary: ClassVar[str] = (
+        "A fixed number of spheres, centres and radii uniform, in a box region with start and "
+        "goal at two opposite corners."
+    )
+
+    count: Count = param(20, "", "number of spheres")
+    radius_range_m: RadiusRange = param(
+        (0.3, 1.0),
+        "m",
+        "sphere radii, drawn uniformly in [low, high]",
+        shape="[low, high]",
+        accepts="[low, high] with 0 < low <= high",
+    )
+    region_m: tuple[Interval, Interval, Interval] = param(
+        ((0.0, 20.0), (0.0, 20.0), (2.0, 12.0)),
+        "m",
+        "where the centres lie (uniformly); start at (xmin, ymin), goal at (xmax, ymax), both "
+        "at mid-height",
+        shape="[[xmin, xmax], [ymin, ymax], [zmin, zmax]]",
+        accepts="[[xmin, xmax], [ymin, ymax], [zmin, zmax]] with min < max",
+    )
+    clearance_m: NonNegative = param(
+        DEFAULT_CLEARANCE_M,
+        "m",
+        "a sphere whose surface comes this close to start or goal is drawn again",
+    )
+
+
+_START = param(
+    (0.0, 0.0, DEFAULT_ALTITUDE_M),
+    "m",
+    "the start; the world is built around it",
+    shape="[x, y, z]",
+)
+_HEADING = param(
+    0.0,
+    "rad",
+    'direction from the start towards the goal in the xy plane; "random" (None in Python) '
+    "draws it from the seed, otherwise the world does not depend on the seed",
+    accepts='>= -100, <= 100, or "random"',
+)
+_CLEARANCE = param(
+    DEFAULT_CLEARANCE_M,
+    "m",
+    "start and goal must be this far from every surface, or the parameters are refused",
+)
+
+
+class ConcaveTrap(GeneratorParams):
+    """Parameters of ``concave_trap``."""
+
+    summary: ClassVar[str] = (
+        "A U of three boxes around the start, open away from the goal: a plain potential field "
+        "stops in front of its bottom."
+    )
+
+    width_m: Positive = param(4.0, "m", "width of the pocket between the arms")
+    depth_m: Positive = param(3.0, "m", "depth of the pocket, mouth to the bottom's inner face")
+    thickness_m: Positive = param(0.4, "m", "wall thickness")
+    height_m: Positive = param(10.0, "m", "wall height, centred on the start's altitude")
+    goal_distance_m: Positive = param(
+        3.0, "m", "the goal lies this far behind the bottom's outer face"
+    )
+    start_m: Point = _START
+    heading_rad: Heading = _HEADING
+    clearance_m: NonNegative = _CLEARANCE
+
+
+class NarrowPassage(GeneratorParams):
+    """Parameters of ``narrow_passage``."""
+
+    summary: ClassVar[str] = "A wall of two boxes with a gap, across the way from start to goal."
+
+    gap_m: Positive = param(
+        1.4, "m", "width of the gap", accepts="> 0, leaving both wall segments a length"
+    )
+    wall_length_m: Positive = param(
+        10.0, "m", "whole length of the wall, gap included, centred on the start-goal line"
+    )
+    thickness_m: Positive = param(0.4, "m", "wall thickness")
+    height_m: Positive = param(10.0, "m", "wall height, centred on the start's altitude")
+    gap_offset_m: Num = param(0.0, "m", "the gap's centre lies this far left of the line")
+    wall_distance_m: Positive = param(5.0, "m", "the wall's mid-plane lies this far ahead")
+    goal_distance_m: Positive = param(5.0, "m", "the goal lies this far beyond the mid-plane")
+    start_m: Point = _START
+    heading_rad: Heading = _HEADING
+    clearance_m: NonNegative = _CLEARANCE
+
+    @model_validator(mode="after")
+    def _gap_fits(self) -> NarrowPassage:
+        half = 0.5 * self.wall_length_m
+        lo_edge = self.gap_offset_m - 0.5 * self.gap_m
+        hi_edge = self.gap_offset_m + 0.5 * self.gap_m
+        if not (-half < lo_edge and hi_edge < half):
+            raise _cross(
+                "gap_m",
+                f"a gap of {self.gap_m} m at offset {self.gap_offset_m} m does not fit inside "
+                f"a wall of {self.wall_length_m} m: both wall segments need a positive length",
+            )
+        return self
+
+
+class GoalNearObstacle(GeneratorParams):
+    """Parameters of ``goal_near_obstacle``."""
+
+    summary: ClassVar[str] = (
+        "The goal within the repulsion's reach of an obstacle, so that repulsion and attraction "
+        "balance before the goal."
+    )
+
+    offset_m: Positive = param(
+        0.8,
+        "m",
+        "rho at the goal: its distance to the obstacle's surface minus vehicle_radius_m",
+        accepts="> 0, < rho_max_m",
+    )
+    radius_m: Positive = param(1.0, "m", "the obstacle's radius")
+    obstacle: Literal["cylinder", "sphere"] = param(
+        "cylinder",
+        "",
+        "the obstacle behind the goal: an infinite vertical cylinder or a sphere",
+        accepts='"cylinder" or "sphere"',
+    )
+    distance_m: Positive = param(10.0, "m", "the goal lies this far from the start")
+    vehicle_radius_m: NonNegative = param(
+        0.5, "m", "the vehicle's bounding sphere (navigation.radius_m)"
+    )
+    rho_max_m: Positive = param(3.0, "m", "influence distance of the repulsion (navigation)")
+    start_m: Point = _START
+    heading_rad: Heading = _HEADING
+    clearance_m: NonNegative = _CLEARANCE
+
+    @model_validator(mode="after")
+    def _repulsion_reaches_the_goal(self) -> GoalNearObstacle:
+        if not self.offset_m < self.rho_max_m:
+            raise _cross(
+                "offset_m",
+                f"{self.offset_m} m must be less than rho_max_m = {self.rho_max_m} m, or the "
+                "repulsion does not reach the goal",
+            )
+        return self
+
+
+_SEED = TypeAdapter(
+    Annotated[int, Field(strict=True, ge=0, le=2**63 - 1), BeforeValidator(_plain_number)]
+)
 
 
 def _where(generator: str) -> str:
     return f"generator '{generator}'"
 
 
-def _number(
-    generator: str,
-    key: str,
-    value: Any,
-    *,
-    low: float | None = None,
-    low_open: bool = False,
-    high: float | None = None,
-    high_open: bool = False,
-) -> float:
-    """``value`` as a finite float within the bounds, else an InputError naming ``key``."""
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise InputError(_where(generator), key, f"expected a number, got {value!r}")
-    x = float(value)
-    if not math.isfinite(x):
-        raise InputError(_where(generator), key, f"{x} is not finite")
-    if low is not None and (x <= low if low_open else x < low):
-        relation = "greater than" if low_open else "at least"
-        raise InputError(_where(generator), key, f"{x} must be {relation} {low}")
-    if high is not None and (x >= high if high_open else x > high):
-        relation = "less than" if high_open else "at most"
-        raise InputError(_where(generator), key, f"{x} must be {relation} {high}")
-    return x
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
-def _integer(generator: str, key: str, value: Any, *, low: int, high: int) -> int:
-    """``value`` as an int in [low, high], else an InputError naming ``key``."""
-    if isinstance(value, bool):
-        raise InputError(_where(generator), key, f"expected an integer, got {value!r}")
+def _input_error(
+    generator: str, model: type[GeneratorParams], given: dict[str, Any], exc: ValidationError
+) -> InputError:
+    """The first problem of ``exc`` as one InputError naming the generator and the key
+    (``region_m[1]`` for an item of a list)."""
+    errors = exc.errors(include_url=False)
+    err = errors[0]
+    loc = err["loc"]
+    top = str(loc[0]) if loc else ""
+    key = top + "".join(f"[{part}]" for part in loc[1:] if isinstance(part, int))
+    ctx = err.get("ctx") or {}
+    field = model.model_fields.get(top)
+    extra = field.json_schema_extra if field is not None else None
+    shape = extra.get("shape", "") if isinstance(extra, dict) else ""
+    if err["type"] == "extra_forbidden":
+        problem = f"unknown parameter; {generator} takes: {', '.join(model.model_fields)}"
+    elif err["type"] == "cross":
+        key, problem = ctx["key"], ctx["problem"]
+    elif err["type"] in ("reversed", "empty"):
+        problem = err["msg"]
+    elif shape and err["type"] in ("tuple_type", "too_long", "too_short", "missing"):
+        key, unit = top, extra.get("unit", "") if isinstance(extra, dict) else ""
+        problem = f"expected {shape}{f' ({unit})' if unit else ''}, got {_short(given[top])}"
+    else:
+        problem = f"{err['msg']} (got {_short(err.get('input'))})"
+    if len(errors) > 1:
+        problem += f" (and {len(errors) - 1} more problem{'s' if len(errors) > 2 else ''})"
+    return InputError(_where(generator), key, problem)
+
+
+_Model = TypeVar("_Model", bound=GeneratorParams)
+
+
+def _checked(generator: str, model: type[_Model], arguments: dict[str, Any]) -> tuple[int, _Model]:
+    """A generator's seed and its other arguments, validated: ``(seed, model)``; an
+    InputError naming the generator and the key otherwise."""
+    given = dict(arguments)
     try:
-        n = operator.index(value)
-    except TypeError:
-        raise InputError(_where(generator), key, f"expected an integer, got {value!r}") from None
-    if not low <= n <= high:
-        raise InputError(_where(generator), key, f"{n} must be within [{low}, {high}]")
-    return n
-
-
-def _seed(generator: str, seed: Any) -> int:
-    return _integer(generator, "seed", seed, low=0, high=2**63 - 1)
-
-
-def _pair(generator: str, key: str, value: Any) -> tuple[Any, Any]:
-    if isinstance(value, str | bytes) or not isinstance(value, Sequence) or len(value) != 2:
-        raise InputError(_where(generator), key, f"expected a pair (low, high), got {value!r}")
-    return value[0], value[1]
-
-
-def _radius_range(generator: str, key: str, value: Any) -> tuple[float, float]:
-    """A radius range (m): 0 < low <= high."""
-    lo, hi = _pair(generator, key, value)
-    lo = _number(generator, f"{key}[0]", lo, low=0.0, low_open=True)
-    hi = _number(generator, f"{key}[1]", hi, low=0.0, low_open=True)
-    if lo > hi:
+        seed = _SEED.validate_python(given.pop("seed"))
+    except ValidationError as exc:
+        err = exc.errors(include_url=False)[0]
         raise InputError(
-            _where(generator), key, f"reversed: low {lo} m is greater than high {hi} m"
-        )
-    return lo, hi
+            _where(generator), "seed", f"{err['msg']} (got {_short(err.get('input'))})"
+        ) from None
+    try:
+        return seed, model.model_validate(given)
+    except ValidationError as exc:
+        raise _input_error(generator, model, given, exc) from None
 
 
-def _region(generator: str, key: str, value: Any, dims: int) -> tuple[tuple[float, float], ...]:
-    """A box region ``((xmin, xmax), ...)`` (m) of ``dims`` axes, each with min < max."""
-    if isinstance(value, str | bytes) or not isinstance(value, Sequence) or len(value) != dims:
-        raise InputError(
-            _where(generator), key, f"expected {dims} (min, max) pairs (m), got {value!r}"
-        )
-    out = []
-    for i, axis in enumerate(value):
-        lo, hi = _pair(generator, f"{key}[{i}]", axis)
-        lo = _number(generator, f"{key}[{i}][0]", lo)
-        hi = _number(generator, f"{key}[{i}][1]", hi)
-        if not lo < hi:
-            raise InputError(
-                _where(generator), f"{key}[{i}]", f"empty: min {lo} m is not less than max {hi} m"
-            )
-        out.append((lo, hi))
-    return tuple(out)
-
-
-def _point(generator: str, key: str, value: Any) -> Vec3:
-    if isinstance(value, str | bytes) or not isinstance(value, Sequence) or len(value) != 3:
-        raise InputError(_where(generator), key, f"expected [x, y, z] (m), got {value!r}")
-    x, y, z = (_number(generator, f"{key}[{i}]", v) for i, v in enumerate(value))
-    return (x, y, z)
-
-
-def _heading(generator: str, heading_rad: Any, rng: np.random.Generator) -> float:
+def _heading(heading_rad: float | None, rng: np.random.Generator) -> float:
     """The heading (rad): as given, or drawn uniformly in [-pi, pi) when None."""
     if heading_rad is None:
         return float(rng.uniform(-math.pi, math.pi))
-    return _number(generator, "heading_rad", heading_rad, low=-100.0, high=100.0)
+    return heading_rad
 
 
 # --- geometry --------------------------------------------------------------------------------
-
-
-def _signed_distance(obstacle: dict[str, Any], p: np.ndarray) -> float:
-    """Signed distance (m) from the point ``p`` (3,) to the surface of a generated obstacle."""
-    kind = obstacle["type"]
-    c = np.asarray(obstacle["center_m"], dtype=float)
-    if kind == "sphere":
-        return float(np.linalg.norm(p - c) - obstacle["radius_m"])
-    if kind == "cylinder":  # infinite, vertical (the only cylinder generated here)
-        return float(np.hypot(p[0] - c[0], p[1] - c[1]) - obstacle["radius_m"])
-    if kind == "box":
-        cy, sy = math.cos(obstacle["yaw_rad"]), math.sin(obstacle["yaw_rad"])
-        d = p - c
-        local = np.array([cy * d[0] + sy * d[1], -sy * d[0] + cy * d[1], d[2]])
-        q = np.abs(local) - 0.5 * np.asarray(obstacle["size_m"], dtype=float)
-        return float(np.linalg.norm(np.maximum(q, 0.0)) + min(float(q.max()), 0.0))
-    raise ValueError(f"unknown obstacle type {kind!r}")
 
 
 def _check_clear(
     generator: str, obstacles: list[dict[str, Any]], start: Vec3, goal: Vec3, clearance: float
 ) -> None:
     """InputError unless every coordinate is finite and start and goal are at least
-    ``clearance`` (m) from every obstacle (to ``CLEARANCE_TOLERANCE_M``)."""
+    ``clearance`` (m) from every obstacle (to ``CLEARANCE_TOLERANCE_M``), by the exact
+    distances of ``world.shapes``."""
     numbers = [*start, *goal]
     for obstacle in obstacles:
         for value in obstacle.values():
@@ -209,18 +464,22 @@ def _check_clear(
         raise InputError(
             _where(generator), None, "these parameters give coordinates that are not finite"
         )
+    try:
+        kinds, data = world_arrays(obstacles)
+    except ObstacleError as exc:
+        raise InputError(
+            _where(generator), None, f"these parameters give an impossible {exc}"
+        ) from None
     for label, point in (("start", start), ("goal", goal)):
-        p = np.asarray(point)
-        for i, obstacle in enumerate(obstacles):
-            d = _signed_distance(obstacle, p)
-            if not d >= clearance - CLEARANCE_TOLERANCE_M:
-                raise InputError(
-                    _where(generator),
-                    None,
-                    f"these parameters put the {label} {_fmt(point)} m {d:.6g} m from the "
-                    f"surface of obstacle {i} ({obstacle['type']}), less than clearance_m = "
-                    f"{clearance} m",
-                )
+        i, d, _, _, _ = nearest(kinds, data, *point)
+        if i >= 0 and not d >= clearance - CLEARANCE_TOLERANCE_M:
+            raise InputError(
+                _where(generator),
+                None,
+                f"these parameters put the {label} {_fmt(point)} m {d:.6g} m from the "
+                f"surface of obstacle {i} ({obstacles[i]['type']}), less than clearance_m = "
+                f"{clearance} m",
+            )
 
 
 def _fmt(point: Sequence[float]) -> str:
@@ -281,23 +540,15 @@ def poisson_forest(
     comes within ``clearance_m`` (m) of either are removed. ``params`` records ``n_sampled``
     (the Poisson count) and ``n_removed``.
     """
+    # first of all, while locals() holds only the arguments
+    seed, p = _checked("poisson_forest", PoissonForest, locals())
     g = "poisson_forest"
-    seed = _seed(g, seed)
-    density = _number(g, "density_per_m2", density_per_m2, low=0.0)
-    r_lo, r_hi = _radius_range(g, "radius_range_m", radius_range_m)
-    (x0, x1), (y0, y1) = _region(g, "region_m", region_m, 2)
-    clearance = _number(g, "clearance_m", clearance_m, low=0.0)
-    standoff = _number(g, "standoff_m", standoff_m, low=0.0)
-    altitude = _number(g, "altitude_m", altitude_m)
+    density = p.density_per_m2
+    r_lo, r_hi = p.radius_range_m
+    (x0, x1), (y0, y1) = p.region_m
+    clearance, standoff, altitude = p.clearance_m, p.standoff_m, p.altitude_m
     area = (x1 - x0) * (y1 - y0)
-    expected = density * area
-    if not expected <= MAX_OBSTACLES:
-        raise InputError(
-            _where(g),
-            "density_per_m2",
-            f"{density} /m^2 over {area:.6g} m^2 expects {expected:.6g} trees, "
-            f"more than {MAX_OBSTACLES}",
-        )
+    expected = density * area  # as PoissonForest checked it
     rng = np.random.default_rng(seed)
     n = int(rng.poisson(expected))
     xy = rng.uniform((x0, y0), (x1, y1), size=(n, 2))
@@ -314,16 +565,7 @@ def poisson_forest(
         for (x, y), r in zip(xy[keep], radii[keep], strict=True)
     ]
     _check_clear(g, obstacles, start, goal, clearance)
-    params = {
-        "density_per_m2": density,
-        "radius_range_m": (r_lo, r_hi),
-        "region_m": ((x0, x1), (y0, y1)),
-        "clearance_m": clearance,
-        "standoff_m": standoff,
-        "altitude_m": altitude,
-        "n_sampled": n,
-        "n_removed": int(n - keep.sum()),
-    }
+    params = {**p.model_dump(), "n_sampled": n, "n_removed": int(n - keep.sum())}
     return World(
         name=g,
         description=(
@@ -354,13 +596,12 @@ def random_spheres(
     (m). A sphere whose surface comes within ``clearance_m`` (m) of either is drawn again, so the
     count stays exact; parameters where that keeps failing are refused.
     """
+    # first of all, while locals() holds only the arguments
+    seed, p = _checked("random_spheres", RandomSpheres, locals())
     g = "random_spheres"
-    seed = _seed(g, seed)
-    count = _integer(g, "count", count, low=0, high=MAX_OBSTACLES)
-    r_lo, r_hi = _radius_range(g, "radius_range_m", radius_range_m)
-    region = _region(g, "region_m", region_m, 3)
-    clearance = _number(g, "clearance_m", clearance_m, low=0.0)
-    (x0, x1), (y0, y1), (z0, z1) = region
+    count, clearance = p.count, p.clearance_m
+    r_lo, r_hi = p.radius_range_m
+    (x0, x1), (y0, y1), (z0, z1) = p.region_m
     z_mid = 0.5 * (z0 + z1)
     start = (x0, y0, z_mid)
     goal = (x1, y1, z_mid)
@@ -385,12 +626,7 @@ def random_spheres(
             {"type": "sphere", "center_m": [float(c) for c in center], "radius_m": radius}
         )
     _check_clear(g, obstacles, start, goal, clearance)
-    params = {
-        "count": count,
-        "radius_range_m": (r_lo, r_hi),
-        "region_m": region,
-        "clearance_m": clearance,
-    }
+    params = p.model_dump()
     return World(
         name=g,
         description=(
@@ -427,17 +663,13 @@ def concave_trap(
     the field's attraction pins the vehicle against it. ``heading_rad=None`` draws the heading
     from ``seed``; otherwise the world does not depend on the seed.
     """
+    # first of all, while locals() holds only the arguments
+    seed, p = _checked("concave_trap", ConcaveTrap, locals())
     g = "concave_trap"
-    seed = _seed(g, seed)
-    w = _number(g, "width_m", width_m, low=0.0, low_open=True)
-    depth = _number(g, "depth_m", depth_m, low=0.0, low_open=True)
-    t = _number(g, "thickness_m", thickness_m, low=0.0, low_open=True)
-    h = _number(g, "height_m", height_m, low=0.0, low_open=True)
-    behind = _number(g, "goal_distance_m", goal_distance_m, low=0.0, low_open=True)
-    origin = _point(g, "start_m", start_m)
-    clearance = _number(g, "clearance_m", clearance_m, low=0.0)
+    w, depth, t, h = p.width_m, p.depth_m, p.thickness_m, p.height_m
+    behind, origin, clearance = p.goal_distance_m, p.start_m, p.clearance_m
     rng = np.random.default_rng(seed)
-    heading = _heading(g, heading_rad, rng)
+    heading = _heading(p.heading_rad, rng)
     bottom = 0.5 * depth  # the bottom's inner face; the mouth is at -bottom
     arm_v = 0.5 * (w + t)
     obstacles = [
@@ -448,16 +680,7 @@ def concave_trap(
     start = origin
     goal = _local_to_world(origin, heading, bottom + t + behind, 0.0)
     _check_clear(g, obstacles, start, goal, clearance)
-    params = {
-        "width_m": w,
-        "depth_m": depth,
-        "thickness_m": t,
-        "height_m": h,
-        "goal_distance_m": behind,
-        "start_m": origin,
-        "heading_rad": heading,
-        "clearance_m": clearance,
-    }
+    params = {**p.model_dump(), "heading_rad": heading}
     return World(
         name=g,
         description=(
@@ -496,27 +719,15 @@ def narrow_passage(
     mid-plane. ``heading_rad=None`` draws the heading from ``seed``; otherwise the world does
     not depend on the seed.
     """
+    # first of all, while locals() holds only the arguments
+    seed, p = _checked("narrow_passage", NarrowPassage, locals())
     g = "narrow_passage"
-    seed = _seed(g, seed)
-    gap = _number(g, "gap_m", gap_m, low=0.0, low_open=True)
-    length = _number(g, "wall_length_m", wall_length_m, low=0.0, low_open=True)
-    t = _number(g, "thickness_m", thickness_m, low=0.0, low_open=True)
-    h = _number(g, "height_m", height_m, low=0.0, low_open=True)
-    offset = _number(g, "gap_offset_m", gap_offset_m)
-    ahead = _number(g, "wall_distance_m", wall_distance_m, low=0.0, low_open=True)
-    beyond = _number(g, "goal_distance_m", goal_distance_m, low=0.0, low_open=True)
-    origin = _point(g, "start_m", start_m)
-    clearance = _number(g, "clearance_m", clearance_m, low=0.0)
+    gap, length, t, h = p.gap_m, p.wall_length_m, p.thickness_m, p.height_m
+    offset, ahead, beyond = p.gap_offset_m, p.wall_distance_m, p.goal_distance_m
+    origin, clearance = p.start_m, p.clearance_m
     lo_edge, hi_edge = offset - 0.5 * gap, offset + 0.5 * gap
-    if not (-0.5 * length < lo_edge and hi_edge < 0.5 * length):
-        raise InputError(
-            _where(g),
-            "gap_m",
-            f"a gap of {gap} m at offset {offset} m does not fit inside a wall of "
-            f"{length} m: both wall segments need a positive length",
-        )
     rng = np.random.default_rng(seed)
-    heading = _heading(g, heading_rad, rng)
+    heading = _heading(p.heading_rad, rng)
     end = 0.5 * length
     obstacles = [
         _box(origin, heading, (ahead, 0.5 * (hi_edge + end)), (t, end - hi_edge), h),  # left
@@ -525,18 +736,7 @@ def narrow_passage(
     start = origin
     goal = _local_to_world(origin, heading, ahead + beyond, 0.0)
     _check_clear(g, obstacles, start, goal, clearance)
-    params = {
-        "gap_m": gap,
-        "wall_length_m": length,
-        "thickness_m": t,
-        "height_m": h,
-        "gap_offset_m": offset,
-        "wall_distance_m": ahead,
-        "goal_distance_m": beyond,
-        "start_m": origin,
-        "heading_rad": heading,
-        "clearance_m": clearance,
-    }
+    params = {**p.model_dump(), "heading_rad": heading}
     return World(
         name=g,
         description=(
@@ -574,44 +774,28 @@ def goal_near_obstacle(
     equilibrium lies short of the goal. ``heading_rad=None`` draws the heading from ``seed``;
     otherwise the world does not depend on the seed.
     """
+    # first of all, while locals() holds only the arguments
+    seed, p = _checked("goal_near_obstacle", GoalNearObstacle, locals())
     g = "goal_near_obstacle"
-    seed = _seed(g, seed)
-    r_v = _number(g, "vehicle_radius_m", vehicle_radius_m, low=0.0)
-    rho_max = _number(g, "rho_max_m", rho_max_m, low=0.0, low_open=True)
-    offset = _number(g, "offset_m", offset_m, low=0.0, low_open=True, high=rho_max, high_open=True)
-    radius = _number(g, "radius_m", radius_m, low=0.0, low_open=True)
-    if obstacle not in ("cylinder", "sphere"):
-        raise InputError(_where(g), "obstacle", f"{obstacle!r} is not one of 'cylinder', 'sphere'")
-    distance = _number(g, "distance_m", distance_m, low=0.0, low_open=True)
-    origin = _point(g, "start_m", start_m)
-    clearance = _number(g, "clearance_m", clearance_m, low=0.0)
+    r_v, rho_max, offset, radius = p.vehicle_radius_m, p.rho_max_m, p.offset_m, p.radius_m
+    kind, distance, origin, clearance = p.obstacle, p.distance_m, p.start_m, p.clearance_m
     rng = np.random.default_rng(seed)
-    heading = _heading(g, heading_rad, rng)
+    heading = _heading(p.heading_rad, rng)
     goal = _local_to_world(origin, heading, distance, 0.0)
     center = _local_to_world(origin, heading, distance + r_v + offset + radius, 0.0)
     shape: dict[str, Any]
-    if obstacle == "cylinder":
+    if kind == "cylinder":
         shape = {"type": "cylinder", "center_m": [center[0], center[1]], "radius_m": radius}
     else:
         shape = {"type": "sphere", "center_m": list(center), "radius_m": radius}
     obstacles = [shape]
     start = origin
     _check_clear(g, obstacles, start, goal, clearance)
-    params = {
-        "offset_m": offset,
-        "radius_m": radius,
-        "obstacle": obstacle,
-        "distance_m": distance,
-        "vehicle_radius_m": r_v,
-        "rho_max_m": rho_max,
-        "start_m": origin,
-        "heading_rad": heading,
-        "clearance_m": clearance,
-    }
+    params = {**p.model_dump(), "heading_rad": heading}
     return World(
         name=g,
         description=(
-            f"Goal near an obstacle: a {obstacle} of radius {radius:g} m with rho = {offset:g} m "
+            f"Goal near an obstacle: a {kind} of radius {radius:g} m with rho = {offset:g} m "
             f"at the goal (< rho_max = {rho_max:g} m): the repulsion holds the vehicle short"
         ),
         obstacles=obstacles,
@@ -630,35 +814,119 @@ GENERATORS: dict[str, Callable[..., World]] = {
     "goal_near_obstacle": goal_near_obstacle,
 }
 """The world generators by name: each ``f(seed, **params) -> World`` (SI units)."""
+PARAMETERS: dict[str, type[GeneratorParams]] = {
+    "poisson_forest": PoissonForest,
+    "random_spheres": RandomSpheres,
+    "concave_trap": ConcaveTrap,
+    "narrow_passage": NarrowPassage,
+    "goal_near_obstacle": GoalNearObstacle,
+}
+"""The parameter model of each generator: field names, defaults (SI units), units, meaning."""
+
+
+def _known(name: str) -> type[GeneratorParams]:
+    if name not in GENERATORS:
+        raise InputError(
+            _where(name), None, f"no such generator; known: {', '.join(sorted(GENERATORS))}"
+        )
+    return PARAMETERS[name]
 
 
 def generate(name: str, seed: int = 0, **params: Any) -> World:
     """The world of generator ``name`` (a key of ``GENERATORS``) for ``seed`` and keyword
-    ``params`` (SI units: m, rad, 1/m^2).
+    ``params`` (SI units: m, rad, 1/m^2; see ``PARAMETERS`` or ``describe_generator``).
 
     Unknown names, unknown parameters and bad values raise an ``InputError`` (a ``ValueError``)
     that names the generator and the parameter.
     """
-    if name not in GENERATORS:
-        raise InputError(
-            f"generator '{name}'",
-            None,
-            f"no such generator; known: {', '.join(sorted(GENERATORS))}",
-        )
-    generator = GENERATORS[name]
-    accepted = [
-        p.name
-        for p in inspect.signature(generator).parameters.values()
-        if p.kind is inspect.Parameter.KEYWORD_ONLY
-    ]
+    model = _known(name)
     for key in params:
-        if key not in accepted:
+        if key not in model.model_fields:
             raise InputError(
-                f"generator '{name}'",
+                _where(name),
                 key,
-                f"unknown parameter; {name} takes: {', '.join(accepted)}",
+                f"unknown parameter; {name} takes: {', '.join(model.model_fields)}",
             )
-    return generator(seed, **params)
+    return GENERATORS[name](seed, **params)
+
+
+class ParameterDoc(NamedTuple):
+    """One generator parameter as documented: key, default (TOML text, SI units), unit
+    (``"m"``; empty for a pure number), accepted values and meaning."""
+
+    key: str
+    default: str
+    unit: str
+    accepts: str
+    meaning: str
+
+
+def _toml(value: Any) -> str:
+    """``value`` (a number, string, bool or nested tuple) as TOML text."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, tuple | list):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    return repr(value)
+
+
+def _bounds(metadata: list[Any]) -> str:
+    """The numeric bounds among a field's constraints, as text: ``> 0``, ``0 to 100``."""
+    low = high = ""
+    for item in metadata:
+        if isinstance(item, annotated_types.Gt):
+            low = f"> {item.gt:g}"
+        elif isinstance(item, annotated_types.Ge):
+            low = f">= {item.ge:g}"
+        elif isinstance(item, annotated_types.Lt):
+            high = f"< {item.lt:g}"
+        elif isinstance(item, annotated_types.Le):
+            high = f"<= {item.le:g}"
+    return ", ".join(b for b in (low, high) if b)
+
+
+def parameter_docs(name: str) -> list[ParameterDoc]:
+    """The parameters of generator ``name`` in order, with defaults (SI units), units and
+    meaning, from its model in ``PARAMETERS``; an InputError for an unknown name."""
+    docs = []
+    for key, field in _known(name).model_fields.items():
+        extra = field.json_schema_extra if isinstance(field.json_schema_extra, dict) else {}
+        shape = str(extra.get("shape", ""))
+        accepts = str(extra.get("accepts", "")) or shape or _bounds(field.metadata)
+        if field.annotation is int:
+            accepts = f"an integer {accepts}".strip()
+        accepts = accepts or "any number"
+        docs.append(
+            ParameterDoc(
+                key=key,
+                default=_toml(field.default),
+                unit=str(extra.get("unit", "")),
+                accepts=accepts,
+                meaning=field.description or "",
+            )
+        )
+    return docs
+
+
+def summary(name: str) -> str:
+    """What generator ``name`` builds, one whole sentence (SI units where it names any)."""
+    return _known(name).summary
+
+
+def describe_generator(name: str) -> str:
+    """Generator ``name``'s summary and every parameter: ``key = default (unit)`` (TOML values,
+    SI units) and what it accepts and means, as text for ``quadfield world NAME --describe``."""
+    lines = [f"{name}: {summary(name)}", "", "parameters (--param KEY=VALUE, TOML values):"]
+    for doc in parameter_docs(name):
+        unit = f"  ({doc.unit})" if doc.unit else ""
+        lines.append(f"  {doc.key} = {doc.default}{unit}")
+        lines.append(f"      {doc.meaning}; accepts {doc.accepts}")
+    return "\n".join(lines) + "\n"
+
+
+_DURATION = TypeAdapter(Positive)
 
 
 def world_to_scenario_dict(world: World, *, duration_s: float = 60.0) -> dict[str, Any]:
@@ -669,7 +937,15 @@ def world_to_scenario_dict(world: World, *, duration_s: float = 60.0) -> dict[st
     (``position_m``, and ``yaw_rad`` facing from start to goal), obstacles (copies of the
     world's dicts). Every other setting is left to the scenario defaults.
     """
-    duration = _number("world_to_scenario_dict", "duration_s", duration_s, low=0.0, low_open=True)
+    try:
+        duration = _DURATION.validate_python(duration_s)
+    except ValidationError as exc:
+        err = exc.errors(include_url=False)[0]
+        raise InputError(
+            "world_to_scenario_dict",
+            "duration_s",
+            f"{err['msg']} (got {_short(err.get('input'))})",
+        ) from None
     dx, dy = world.goal_m[0] - world.start_m[0], world.goal_m[1] - world.start_m[1]
     yaw = math.atan2(dy, dx) if (dx, dy) != (0.0, 0.0) else 0.0
     return {
