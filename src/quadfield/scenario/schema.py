@@ -9,7 +9,9 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, create_model
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, create_model, model_validator
 
 from quadfield.vehicles.params import FIELDS as VEHICLE_FIELDS
 
@@ -153,11 +155,26 @@ class Tolerances(Strict):
 
 
 class Limits(Strict):
-    """Run guards: singularity thresholds (SPEC E4) and divergence."""
+    """Run guards (design §12): singularity thresholds (design E4), divergence, physical
+    plausibility, and the progress window of the trapped test (field guidance)."""
 
     min_thrust_N: Positive = 1e-3
     min_cos: Annotated[float, Field(gt=0, lt=1, strict=True)] = 1e-3
     divergence_m: Positive = 1e4
+    max_speed_mps: Positive = 50.0
+    max_tilt_rad: Annotated[float, Field(gt=0, le=3.141592653589793, strict=True)] = 1.5
+    max_thrust_to_weight: Positive = 20.0
+    max_rate_radps: Positive = 100.0
+    progress_window_s: NonNegative = 20.0
+    min_progress_m: NonNegative = 0.5
+    trap_distance_m: NonNegative = 1.0
+
+
+class RotorLimits(Strict):
+    """Rotor forces clamped to [min_force_N, max_force_N] before the plant (N)."""
+
+    min_force_N: Num = 0.0
+    max_force_N: Positive
 
 
 class HoldReference(Strict):
@@ -238,6 +255,28 @@ class Scenario(Strict):
     tracking: Tracking | None = None
     tolerances: Tolerances = Tolerances()
     limits: Limits = Limits()
+    rotor_limits: RotorLimits | None = None
+
+    _vehicle: Any = PrivateAttr(default=None)
+    _checked: int = PrivateAttr(default=0)
+
+    @model_validator(mode="after")
+    def _check(self) -> Scenario:
+        """The semantic checks (``scenario.checks``), run by every validation."""
+        from quadfield.scenario.checks import check_scenario
+
+        self._vehicle = check_scenario(self)
+        self._checked = id(self)
+        return self
+
+    def with_overrides(self, overrides: dict[str, Any]) -> Scenario:
+        """A new scenario: this one with ``overrides`` applied and validated like ``--set``.
+
+        ``overrides`` maps dotted keys (``"gains.k_a"``, ``"obstacles.0.radius_m"``) to values
+        (SI units); raises ``InputError`` naming the key and the problem."""
+        from quadfield.scenario.loader import derive
+
+        return derive(self, overrides)
 
 
 def steps_ratio(numerator: float, denominator: float) -> int | None:

@@ -85,11 +85,12 @@ def scan(
     kinds: np.ndarray,
     data: np.ndarray,
     params: LaserParams,
+    rng: np.random.Generator,
     ranges: np.ndarray,
 ) -> None:
     """One scan from position p (m) with attitude ``tr``: fills ``ranges`` (n_rays,) with the
-    measured range of each ray (m), ``inf`` for no return. Noise and dropouts draw from numba's
-    random state (seed it with ``seed_random``)."""
+    measured range of each ray (m), ``inf`` for no return. Noise and dropouts draw from
+    ``rng``, the run's own generator."""
     R = rotation_from_trig(tr)
     for j in range(dirs_B.shape[0]):
         bx, by, bz = dirs_B[j, 0], dirs_B[j, 1], dirs_B[j, 2]
@@ -99,10 +100,10 @@ def scan(
         t, _ = cast_ray(
             kinds, data, px, py, pz, dx, dy, dz, params.max_range_m + 6.0 * params.noise_std_m
         )
-        if params.dropout_probability > 0.0 and np.random.random() < params.dropout_probability:
+        if params.dropout_probability > 0.0 and rng.random() < params.dropout_probability:
             t = np.inf
         if math.isfinite(t) and params.noise_std_m > 0.0:
-            t = max(t + params.noise_std_m * np.random.standard_normal(), 0.0)
+            t = max(t + params.noise_std_m * rng.standard_normal(), 0.0)
         if t > params.max_range_m:
             t = np.inf
         ranges[j] = t
@@ -137,8 +138,3 @@ def nearest_return(ranges: np.ndarray, dirs_B: np.ndarray, tr: Trig, params: Las
     gz = -(R[6] * bx + R[7] * by + R[8] * bz)
     return (0.0 if contact else best), gx, gy, gz
 
-
-@njit(cache=True)
-def seed_random(seed: int) -> None:
-    """Seed numba's random state (noise, dropouts) so that runs reproduce exactly."""
-    np.random.seed(seed)

@@ -2,85 +2,47 @@
 
 from __future__ import annotations
 
-import numpy as np
+from typing import Any
 
-from quadfield.errors import InputError
-from quadfield.scenario.loader import field_gains, vehicle_params
 from quadfield.scenario.schema import Scenario
-from quadfield.sim import signals as G
-from quadfield.sim.build import (
-    PLANTS,
-    initial_state,
-    laser_arrays,
-    loop_config,
-    stages,
-    tracking_arrays,
-)
-from quadfield.sim.loop import run_loop
+from quadfield.sim.compile import compile_run
+from quadfield.sim.driver import RunEnd, run_loop
 from quadfield.sim.metrics import compute_metrics
 from quadfield.sim.result import Result, ScanLog
-from quadfield.world.obstacles import world_arrays
+from quadfield.sim.status import Plant
 
 
-def simulate(scenario: Scenario, plant: str = "model") -> Result:
+def simulate(scenario: Scenario, plant: Plant | str = Plant.MODEL) -> Result:
     """Run ``scenario`` on ``plant`` and return its Result.
 
     ``plant``: "model" (eq. 4 driven by the feedback-linearizing controller) or "chain" (the
     ideal integrator chains x^(4) = v, psi'' = v4 of the report's fig. 6). Both use the same
-    guidance law. Only output steps are stored (every ``output_dt_s``).
+    guidance law. Only output steps are stored (every ``output_dt_s``). A scenario derived
+    without validation (``model_copy``, ``model_construct``) is validated first and refused
+    with the message ``load_scenario`` gives (``InputError``).
     """
-    if plant not in PLANTS:
-        raise InputError(
-            "simulate", "plant", f"unknown plant {plant!r}; use one of {sorted(PLANTS)}"
-        )
-    vp = vehicle_params(scenario, f"scenario '{scenario.name}'")
-    cfg = loop_config(scenario)
-    kinds, data = world_arrays(scenario.obstacles)
-    ref, gains_c = tracking_arrays(scenario)
-    goal = np.array([*scenario.goal.position_m, scenario.goal.yaw_rad])
-    n_out = cfg.n_steps // cfg.output_every + 1
-    rows = np.zeros((n_out, G.N_COLUMNS))
-    acc = np.zeros(G.N_METRICS)
-    x0 = initial_state(scenario, plant, vp)
-    plant_stage, guidance_stage = stages(scenario, plant)
-    dirs_B, laser_params, scan_log = laser_arrays(scenario)
-    n_rows, status, t_end, n_scans = run_loop(
-        plant_stage,
-        guidance_stage,
-        x0,
-        cfg,
-        vp,
-        field_gains(scenario),
-        (goal[0], goal[1], goal[2], goal[3]),  # a tuple: a value, no reference counting per stage
-        kinds,
-        data,
-        ref,
-        gains_c,
-        rows,
-        acc,
-        dirs_B,
-        laser_params,
-        scan_log,
-    )
-    rows = rows[:n_rows]
-    metrics = compute_metrics(
-        acc,
-        rows,
-        status,
-        t_end,
-        goal,
-        scenario.tolerances.goal_m,
-        field=scenario.guidance == "field",
-    )
+    run = compile_run(scenario, plant)
+    end = RunEnd(*run_loop(run.spec, run.x0, run.scratch, run.outputs))
+    return result_of(run, end)
+
+
+def result_of(run: Any, end: RunEnd) -> Result:
+    """The Result of a compiled run (``sim.compile.CompiledRun``) that ended with ``end``."""
+    out, sc = run.outputs, run.scenario
+    rows = out.rows[: end.n_rows]
+    metrics = compute_metrics(out.metrics, rows, end, sc.goal, sc.tolerances.goal_m)
     scans = None
-    if scenario.sensing == "laser":
-        log = scan_log[:n_scans]
-        scans = ScanLog(t=log[:, 0], pose=log[:, 1:7], ranges=log[:, 7:], dirs_B=dirs_B)
+    if sc.sensing == "laser":
+        log = out.scan_log[: end.n_scans]
+        scans = ScanLog(
+            t=log[:, 0], pose=log[:, 1:7], ranges=log[:, 7:], dirs_B=run.spec.sensor.dirs_B
+        )
+    world = run.spec.world
     return Result(
-        scenario=scenario,
-        plant=plant,
+        scenario=sc,
+        plant=str(run.plant.value),
         rows=rows,
         metrics=metrics,
         scans=scans,
-        world=(kinds, data),
+        world=(world.kinds, world.data),
     )

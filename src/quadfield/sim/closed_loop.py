@@ -1,0 +1,229 @@
+"""The closed loop as one derivative, in the order of the report's block diagram (design §11).
+
+``closed_loop_derivative`` is what RK4 integrates in a continuous run (the controller is
+evaluated at every stage, like the report's Simulink model); ``control_tick`` is the same
+sense -> plan -> filter -> control -> allocate chain run once per control period by a sampled
+loop, for a plant that steps outside the compiled code.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import numpy as np
+from numba import njit
+
+from quadfield.control.feedback_linearization import FL_OK
+from quadfield.model import state as S
+from quadfield.sim.integrators import register_derivative
+from quadfield.sim.stages import (
+    allocate,
+    control,
+    controller_derivative,
+    filter_command,
+    model_view,
+    observe,
+    plan,
+    plant_derivative,
+    sense,
+    thrust,
+)
+
+
+class LoopConfig(NamedTuple):
+    """Settings of one closed-loop run (all SI)."""
+
+    dt_s: float
+    """Integration step (s)."""
+    n_steps: int
+    """Number of integration steps; the run lasts n_steps * dt_s."""
+    output_every: int
+    """Store one row every this many steps."""
+    goal_tolerance_m: float
+    """Position tolerance for time_to_goal_s (m)."""
+    goal_yaw_tolerance_rad: float
+    """Yaw tolerance for time_to_goal_s and yaw_settle_time_s (rad)."""
+    divergence_m: float
+    """A position farther than this from the origin stops the run as diverged (m)."""
+    max_speed_mps: float
+    """A speed above this stops the run as implausible (m/s)."""
+    max_tilt_rad: float
+    """|roll| or |pitch| above this stops the run as implausible (rad)."""
+    max_thrust_N: float
+    """A thrust U1 above this stops the run as implausible (N)."""
+    max_rate_radps: float
+    """A body rate |p|, |q| or |r| above this stops the run as implausible (rad/s)."""
+    progress_window_steps: int
+    """Steps of the progress window of the trapped test; 0: no test (tracking guidance)."""
+    min_progress_m: float
+    """Least approach to the goal over one window, away from it, not to be trapped (m)."""
+    trap_distance_m: float
+    """Farther from the goal than this, a lack of progress means trapped (m)."""
+    trapped_speed_mps: float
+    """A field run that ends slower than this away from the goal is trapped (m/s)."""
+
+
+class World(NamedTuple):
+    """The obstacles (see ``world.shapes``)."""
+
+    kinds: np.ndarray
+    """(n,) obstacle kind codes."""
+    data: np.ndarray
+    """(n, ROW) obstacle rows (m)."""
+
+
+class RunSpec(NamedTuple):
+    """Everything a run needs, built once by ``sim.compile``: its settings, world, goal and
+    the record of each stage in block-diagram order."""
+
+    config: LoopConfig
+    """Steps, limits and tolerances."""
+    world: World
+    """The obstacles."""
+    goal: tuple
+    """(x, y, z (m), psi (rad)), a tuple."""
+    sensor: Any
+    """``stages.ExactSensor`` or ``stages.LaserSensor``."""
+    planner: Any
+    """``stages.FieldPlanner`` or ``stages.TrackingPlanner``."""
+    filter: Any
+    """``stages.NoFilter``."""
+    controller: Any
+    """``stages.FeedbackLinearization``."""
+    allocation: Any
+    """``stages.Allocation`` or ``stages.RotorClamp``."""
+    plant: Any
+    """``stages.ModelPlant`` or ``stages.ChainPlant``."""
+
+
+R_FAIL_STATUS = 0
+R_FAIL_VALUE = 1
+R_RHO = 2
+R_RHO_EST = 3
+R_UT1 = 4
+R_U1 = 5
+R_U2 = 6
+R_U3 = 7
+R_U4 = 8
+N_REPORT = 9
+"""Entries of ``Scratch.report``: what a step's evaluations leave for the driver: the first
+failing stage's FL status and guard value (the driver clears the status before a step); and
+from the first stage rho and rho as sensed (m), U1~ (N/s^2), the applied U1..U4 (N)."""
+
+
+class Scratch(NamedTuple):
+    """Work arrays the stages write."""
+
+    outs: np.ndarray
+    """(4, 4) outputs x, y, z, psi and their derivatives 0..3 (SI)."""
+    refbuf: np.ndarray
+    """(4, 5) the reference and its derivatives 0..4 (SI)."""
+    sense: np.ndarray
+    """(4,) the held scan estimate: rho_real (m), unit gradient (3)."""
+    xm: np.ndarray
+    """(14,) the model view of the state (the chain's by flatness)."""
+    ranges: np.ndarray
+    """(n_rays,) the last scan's ranges (m)."""
+    report: np.ndarray
+    """(N_REPORT,) the first evaluation's values (see ``R_*``)."""
+
+
+def scratch(n_rays: int) -> Scratch:
+    """Fresh scratch arrays for a run whose laser has ``n_rays`` rays (1 without a laser)."""
+    s = Scratch(
+        np.zeros((4, 4)),
+        np.zeros((4, 5)),
+        np.zeros(4),
+        np.zeros(S.N_EXTENDED),
+        np.zeros(n_rays),
+        np.zeros(N_REPORT),
+    )
+    s.sense[0] = np.inf
+    return s
+
+
+class ClosedLoop(NamedTuple):
+    """The system RK4 integrates: the run's spec and scratch."""
+
+    spec: RunSpec
+    """The run."""
+    scr: Scratch
+    """Its work arrays."""
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def commanded_inputs(spec, t, xs, scr, want) -> tuple:
+    """sense -> plan -> filter -> control for the state ``xs`` (14,) at ``t`` (s): (FL status,
+    guard value, rho (m), rho as sensed (m), the attitude's trigonometry, v1..v4, U1~ (N/s^2),
+    U2, U3, U4 (N)). ``scr.outs`` receives the outputs; with ``want`` ``scr.xm`` the model
+    view."""
+    outs, xm = scr.outs, scr.xm
+    tr = observe(spec.plant, xs, outs)
+    if want:
+        model_view(spec.plant, xs, xm)
+    rho, rho_s, gx, gy, gz = sense(spec.sensor, t, outs, spec, scr, want)
+    v1, v2, v3, v4 = plan(spec.planner, t, outs, rho_s, gx, gy, gz, spec, scr)
+    v1, v2, v3, v4 = filter_command(spec.filter, t, outs, v1, v2, v3, v4, spec)
+    st, guard, Ut1, U2, U3, U4 = control(
+        spec.controller, spec.plant, xs, xm, tr, v1, v2, v3, v4, want
+    )
+    return st, guard, rho, rho_s, tr, v1, v2, v3, v4, Ut1, U2, U3, U4
+
+
+def closed_loop_derivative(system, t, x, out, first) -> int:
+    """d/dt of the closed loop's 14 states (plant, then controller) into ``out``; returns the
+    FL status. On the step's ``first`` stage the values to record go to ``scr.report``."""
+    spec, scr, xs = system.spec, system.scr, x
+    st, guard, rho, rho_s, tr, v1, v2, v3, v4, Ut1, U2, U3, U4 = commanded_inputs(
+        spec, t, xs, scr, first
+    )
+    rep = scr.report
+    if st != FL_OK:
+        for i in range(S.N_EXTENDED):
+            out[i] = 0.0
+        U1a, U2a, U3a, U4a = 0.0, 0.0, 0.0, 0.0
+        if rep[R_FAIL_STATUS] == 0.0:
+            rep[R_FAIL_STATUS] = st
+            rep[R_FAIL_VALUE] = guard
+    else:
+        U1 = thrust(spec.plant, xs, scr.xm)
+        U1a, U2a, U3a, U4a = allocate(spec.allocation, U1, U2, U3, U4)
+        plant_derivative(spec.plant, xs, tr, v1, v2, v3, v4, U1a, U2a, U3a, U4a, out)
+        controller_derivative(spec.controller, spec.plant, xs, Ut1, out)
+    if first:
+        rep[R_RHO] = rho
+        rep[R_RHO_EST] = rho_s
+        rep[R_UT1] = Ut1
+        rep[R_U1] = U1a
+        rep[R_U2] = U2a
+        rep[R_U3] = U3a
+        rep[R_U4] = U4a
+    return st
+
+
+register_derivative(ClosedLoop, closed_loop_derivative)
+
+
+@njit(cache=True, error_model="numpy")
+def control_tick(spec, ctrl, x_meas, t, period, scr) -> tuple:
+    """One control tick: the measured rigid-body state ``x_meas`` (12,) (``model.state``
+    layout) at time ``t`` (s) in, the inputs to hold over the next ``period`` (s) out, the
+    controller's state ``ctrl`` = [U1 (N), eta (N/s)] advanced over that period with U1~ held.
+
+    Returns (FL status, guard value, rho (m), rho as sensed (m), U1, U2, U3, U4 (N) after the
+    allocation). On a singular status the inputs are zero and ``ctrl`` is left unchanged.
+    ``scr.xm`` receives the extended state the controller saw."""
+    xs = scr.xm
+    for i in range(S.N_PLANT):
+        xs[i] = x_meas[i]
+    xs[S.U1], xs[S.ETA] = ctrl[0], ctrl[1]
+    st, guard, rho, rho_s, tr, v1, v2, v3, v4, Ut1, U2, U3, U4 = commanded_inputs(
+        spec, t, xs, scr, True
+    )
+    if st != FL_OK:
+        return st, guard, rho, rho_s, 0.0, 0.0, 0.0, 0.0
+    U1a, U2a, U3a, U4a = allocate(spec.allocation, ctrl[0], U2, U3, U4)
+    # the dynamic extension with U1~ held: U1'' = U1~ integrated exactly over the period
+    ctrl[0] = ctrl[0] + period * ctrl[1] + 0.5 * period * period * Ut1
+    ctrl[1] = ctrl[1] + period * Ut1
+    return st, guard, rho, rho_s, U1a, U2a, U3a, U4a

@@ -1,0 +1,208 @@
+"""The compile step: a validated scenario and a plant -> the run's specification (``RunSpec``).
+
+Built once per run, from the same converters the scenario's validation runs
+(``scenario.checks``), so what validates is what flies. The stage records chosen here are
+what the compiled loop specializes on (one compilation per combination of record types).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from quadfield.control.linear import coefficients_from_poles
+from quadfield.errors import InputError
+from quadfield.model import state as S
+from quadfield.scenario.checks import (
+    as_poles,
+    build_reference,
+    field_gains,
+    obstacle_arrays,
+    steps_ratio,
+)
+from quadfield.scenario.loader import checked
+from quadfield.scenario.schema import Scenario
+from quadfield.sensors.laser import (
+    BELOW_MIN_CONTACT,
+    BELOW_MIN_IGNORE,
+    LaserParams,
+    ray_directions_B,
+)
+from quadfield.sim import signals as G
+from quadfield.sim.closed_loop import LoopConfig, RunSpec, Scratch, World, scratch
+from quadfield.sim.driver import Outputs
+from quadfield.sim.stages import (
+    Allocation,
+    ChainPlant,
+    ExactSensor,
+    FeedbackLinearization,
+    FieldPlanner,
+    LaserSensor,
+    ModelPlant,
+    NoFilter,
+    RotorClamp,
+    TrackingPlanner,
+)
+from quadfield.sim.status import Plant
+
+TRAPPED_SPEED_MPS = 1e-3
+"""A field run that ends slower than this (m/s), away from the goal, is trapped."""
+
+
+class CompiledRun(NamedTuple):
+    """A run ready to fly: its spec, initial state and buffers, and where it came from."""
+
+    scenario: Scenario
+    """The validated scenario."""
+    plant: Plant
+    """The plant flown."""
+    spec: RunSpec
+    """What the compiled loop takes."""
+    x0: np.ndarray
+    """(14,) initial state (``model.state`` layout of the plant)."""
+    scratch: Scratch
+    """Work arrays."""
+    outputs: Outputs
+    """Rows, metrics and scan log, to be filled."""
+
+
+def as_plant(plant: Any) -> Plant:
+    """``plant`` ("model", "chain" or a ``Plant``) as a ``Plant``; InputError otherwise."""
+    try:
+        return Plant(plant)
+    except ValueError:
+        names = ", ".join(p.value for p in Plant)
+        raise InputError("simulate", "plant", f"unknown plant {plant!r}; use one of: {names}") from None
+
+
+def loop_config(scenario: Scenario, vp: Any) -> LoopConfig:
+    """The loop's settings (s, m, N, rad) from the scenario's steps, tolerances and limits."""
+    n_steps = steps_ratio(scenario.duration_s, scenario.dt_s)
+    every = steps_ratio(scenario.output_dt_s, scenario.dt_s)
+    if n_steps is None or every is None:  # refused by validation
+        raise InputError(f"scenario '{scenario.name}'", "dt_s", "steps do not divide the run")
+    lim = scenario.limits
+    window = 0
+    if scenario.guidance == "field" and lim.progress_window_s > 0:
+        window = max(1, round(lim.progress_window_s / scenario.dt_s))
+    return LoopConfig(
+        dt_s=scenario.dt_s,
+        n_steps=n_steps,
+        output_every=every,
+        goal_tolerance_m=scenario.tolerances.goal_m,
+        goal_yaw_tolerance_rad=scenario.tolerances.goal_yaw_rad,
+        divergence_m=lim.divergence_m,
+        max_speed_mps=lim.max_speed_mps,
+        max_tilt_rad=lim.max_tilt_rad,
+        max_thrust_N=lim.max_thrust_to_weight * vp.mass_kg * vp.gravity_m_per_s2,
+        max_rate_radps=lim.max_rate_radps,
+        progress_window_steps=window,
+        min_progress_m=lim.min_progress_m,
+        trap_distance_m=lim.trap_distance_m,
+        trapped_speed_mps=TRAPPED_SPEED_MPS,
+    )
+
+
+def laser_sensor(scenario: Scenario) -> tuple[LaserSensor, int]:
+    """The scanner record (its own random generator, seeded by ``laser.seed``) and the number
+    of scans its log keeps."""
+    las = scenario.laser
+    scan_every = max(1, round(1.0 / (las.rate_hz * scenario.dt_s)))
+    n_scans = scenario.duration_s / (scan_every * scenario.dt_s) + 1
+    keep_every = max(1, math.ceil(n_scans / las.keep_scans)) if las.keep_scans else 1
+    params = LaserParams(
+        min_range_m=las.min_range_m,
+        max_range_m=las.max_range_m,
+        noise_std_m=las.noise_std_m,
+        dropout_probability=las.dropout_probability,
+        below_min=BELOW_MIN_CONTACT if las.below_min_range == "contact" else BELOW_MIN_IGNORE,
+        scan_every=scan_every,
+        keep_every=keep_every,
+        dt_s=scenario.dt_s,
+        seed=las.seed,
+    )
+    vertical = 1 if las.pattern == "ring" else las.vertical_rays
+    dirs = ray_directions_B(
+        las.horizontal_rays, vertical, las.horizontal_fov_rad, las.vertical_fov_rad
+    )
+    kept = min(las.keep_scans, math.ceil(n_scans / keep_every))
+    rng = np.random.default_rng(las.seed)
+    return LaserSensor(params, dirs, rng, scenario.navigation.radius_m), kept
+
+
+def tracking_planner(scenario: Scenario) -> TrackingPlanner:
+    """The reference and the (4, 4) tracking gains c[i, j] of eq. (21) (yaw row: c0, c1, 0, 0)."""
+    tr = scenario.tracking
+    assert tr is not None  # validation requires it
+    gains_c = np.zeros((4, 4))
+    gains_c[:3, :] = coefficients_from_poles(as_poles(tr.poles_position))
+    gains_c[3, :2] = coefficients_from_poles(as_poles(tr.poles_yaw))
+    return TrackingPlanner(build_reference(tr.reference), gains_c)
+
+
+def initial_state(scenario: Scenario, plant: Plant, vp: Any) -> np.ndarray:
+    """Start at rest, hovering: U1 = m g, eta = 0 (model) or zero derivatives (chain), (14,)."""
+    x0 = np.zeros(S.N_EXTENDED)
+    x0[:3] = scenario.start.position_m
+    if plant == Plant.MODEL:
+        x0[S.PSI] = scenario.start.yaw_rad
+        x0[S.U1] = vp.mass_kg * vp.gravity_m_per_s2
+    else:
+        x0[S.C_PSI] = scenario.start.yaw_rad
+    return x0
+
+
+def compile_run(scenario: Scenario, plant: Any = Plant.MODEL) -> CompiledRun:
+    """The run of ``scenario`` on ``plant``: validated (a scenario derived without validation
+    is validated here, refused like ``load_scenario`` refuses it), every stage chosen, every
+    buffer allocated. Raises InputError."""
+    plant = as_plant(plant)
+    scenario = checked(scenario)
+    where = f"scenario '{scenario.name}'"
+    vp = scenario._vehicle
+    kinds, data = obstacle_arrays(scenario)
+    goal = (*map(float, scenario.goal.position_m), float(scenario.goal.yaw_rad))
+    kept = 0
+    sensor: ExactSensor | LaserSensor
+    if scenario.sensing == "laser":
+        sensor, kept = laser_sensor(scenario)
+    else:
+        sensor = ExactSensor(scenario.navigation.radius_m)
+    planner: FieldPlanner | TrackingPlanner
+    if scenario.guidance == "tracking":
+        planner = tracking_planner(scenario)
+    else:
+        planner = FieldPlanner(field_gains(scenario), goal)
+    allocation: Allocation | RotorClamp = Allocation()
+    if scenario.rotor_limits is not None:
+        if plant == Plant.CHAIN:
+            raise InputError(
+                where,
+                "rotor_limits",
+                "the chain plant integrates the command itself and has no rotors to limit; "
+                "fly it on the model plant",
+            )
+        lim = scenario.rotor_limits
+        allocation = RotorClamp(float(lim.min_force_N), float(lim.max_force_N))
+    plant_stage = ModelPlant(vp) if plant == Plant.MODEL else ChainPlant(vp)
+    controller = FeedbackLinearization(
+        vp, scenario.limits.min_thrust_N, scenario.limits.min_cos
+    )
+    cfg = loop_config(scenario, vp)
+    spec = RunSpec(
+        cfg, World(kinds, data), goal, sensor, planner, NoFilter(), controller, allocation,
+        plant_stage,
+    )  # fmt: skip
+    n_rays = sensor.dirs_B.shape[0] if isinstance(sensor, LaserSensor) else 1
+    n_rows = cfg.n_steps // cfg.output_every + 1
+    outputs = Outputs(
+        np.zeros((n_rows, G.N_COLUMNS)),
+        np.zeros(G.N_METRICS),
+        np.full((kept, 7 + n_rays), np.nan),
+    )
+    return CompiledRun(
+        scenario, plant, spec, initial_state(scenario, plant, vp), scratch(n_rays), outputs
+    )
+

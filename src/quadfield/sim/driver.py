@@ -1,0 +1,320 @@
+"""The driver of a continuous run: RK4 steps of the closed loop and the per-step hooks.
+
+Each step: ``sample`` (a scan when one is due) -> one RK4 step of ``ClosedLoop`` (the
+controller evaluated at every stage) -> ``log`` (a row every ``output_every`` steps) ->
+``accumulate`` (the in-loop metrics) -> status and stop checks (a collision or an
+implausible state decides the status and the run goes on; a singularity, a divergence or a
+lack of progress stops it, without overriding an earlier collision). Only output steps are
+stored; metrics that need every step are accumulated here.
+
+This is the one module that borrows arrays (``sim.borrow``): the driver's inputs, outputs and
+scratch are borrowed views, so the inlined stages count no references.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+from numba import njit, types
+from numba.extending import overload
+
+from quadfield.control.feedback_linearization import FL_OK
+from quadfield.model import state as S
+from quadfield.model.frames import wrap_angle
+from quadfield.sim import signals as G
+from quadfield.sim.borrow import borrowed, keep_alive
+from quadfield.sim.closed_loop import (
+    R_FAIL_STATUS,
+    R_FAIL_VALUE,
+    R_RHO,
+    R_RHO_EST,
+    R_U1,
+    R_U2,
+    R_U3,
+    R_U4,
+    R_UT1,
+    ClosedLoop,
+)
+from quadfield.sim.integrators import Rk4Work, rk4_step
+from quadfield.sim.stages import rotor_forces, sample
+from quadfield.sim.status import Reason, Status
+
+_COMPLETED = int(Status.COMPLETED)
+_COLLIDED = int(Status.COLLIDED)
+_SINGULAR = int(Status.SINGULAR)
+_DIVERGED = int(Status.DIVERGED)
+_TRAPPED = int(Status.TRAPPED)
+_IMPLAUSIBLE = int(Status.IMPLAUSIBLE)
+_R_COLLISION = int(Reason.COLLISION)
+_R_NONE = int(Reason.NONE)
+_R_NOT_FINITE = int(Reason.NOT_FINITE)
+_R_NO_PROGRESS = int(Reason.NO_PROGRESS)
+_R_RATE = int(Reason.RATE)
+_R_SPEED = int(Reason.SPEED)
+_R_STOPPED_AWAY = int(Reason.STOPPED_AWAY)
+_R_THRUST = int(Reason.THRUST)
+_R_TILT = int(Reason.TILT)
+_R_TOO_FAR = int(Reason.TOO_FAR)
+
+
+class Outputs(NamedTuple):
+    """What a run writes (allocated by the caller)."""
+
+    rows: np.ndarray
+    """(n_out, N_COLUMNS) one row per output step (``sim.signals``)."""
+    metrics: np.ndarray
+    """(N_METRICS,) the in-loop accumulators (``signals.M_*``)."""
+    scan_log: np.ndarray
+    """(k, 7 + n_rays) kept scans: t (s), x, y, z (m), phi, theta, psi (rad), ranges (m)."""
+
+
+# ---------------------------------------------------------------------------------------------
+# borrowing every array of a record tree
+
+
+def borrow_tree(value: Any) -> Any:
+    """``value`` with every array in it (through nested records) borrowed (``sim.borrow``);
+    other values unchanged. Called from Python it returns ``value`` itself."""
+    return value
+
+
+def _borrow_impl(typ: Any) -> Any:
+    if isinstance(typ, types.Array):
+        return lambda value: borrowed(value)
+    if isinstance(typ, types.BaseNamedTuple) and any(_holds_array(t) for t in typ.types):
+        cls = typ.instance_class
+        fields = ", ".join(f"borrow_tree(value[{i}])" for i in range(len(typ.types)))
+        namespace = {"cls": cls, "borrow_tree": borrow_tree}
+        exec(f"def impl(value):\n    return cls({fields})\n", namespace)
+        return namespace["impl"]
+    return lambda value: value
+
+
+def _holds_array(typ: Any) -> bool:
+    if isinstance(typ, types.Array):
+        return True
+    return isinstance(typ, types.BaseNamedTuple) and any(_holds_array(t) for t in typ.types)
+
+
+@overload(borrow_tree, inline="always")
+def _borrow_tree_compiled(value):  # type: ignore[no-untyped-def]
+    return _borrow_impl(value)
+
+
+# ---------------------------------------------------------------------------------------------
+# the hooks
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _norm3(a: float, b: float, c: float) -> float:
+    return math.sqrt(a * a + b * b + c * c)
+
+
+@njit(cache=True, error_model="numpy")
+def _log(rows, n, t, xm, rep, F1, F2, F3, F4) -> None:
+    """Row ``n`` of ``rows``: t (s), the model view ``xm`` (14,), the applied inputs, rho (m),
+    the rotor forces F1..F4 (N), U1~ and rho as sensed."""
+    row = rows[n]
+    row[G.COL_T] = t
+    for i in range(S.N_EXTENDED):
+        row[G.COL_STATE + i] = xm[i]
+    row[G.COL_U2] = rep[R_U2]
+    row[G.COL_U3] = rep[R_U3]
+    row[G.COL_U4] = rep[R_U4]
+    row[G.COL_RHO] = rep[R_RHO]
+    row[G.COL_F + 0] = F1
+    row[G.COL_F + 1] = F2
+    row[G.COL_F + 2] = F3
+    row[G.COL_F + 3] = F4
+    row[G.COL_UT1] = rep[R_UT1]
+    row[G.COL_RHO_EST] = rep[R_RHO_EST]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _accumulate(metrics, t, dt, x, xm, outs, rho, f_min, goal, cfg, last) -> float:
+    """Update the in-loop metrics (``signals.M_*``) with the state at a step start; returns
+    the distance to the goal (m)."""
+    metrics[G.M_STEPS] += 1
+    if rho < metrics[G.M_MIN_RHO]:
+        metrics[G.M_MIN_RHO] = rho
+    if rho <= 0.0 and math.isnan(metrics[G.M_COLLISION_T]):
+        metrics[G.M_COLLISION_T] = t
+    U1 = xm[S.U1]
+    metrics[G.M_THRUST_MIN] = min(metrics[G.M_THRUST_MIN], U1)
+    metrics[G.M_THRUST_MAX] = max(metrics[G.M_THRUST_MAX], U1)
+    metrics[G.M_MIN_ROTOR_F] = min(metrics[G.M_MIN_ROTOR_F], f_min)
+    if f_min < 0.0:
+        metrics[G.M_INFEASIBLE_STEPS] += 1
+    metrics[G.M_MAX_ROLL] = max(metrics[G.M_MAX_ROLL], abs(xm[S.PHI]))
+    metrics[G.M_MAX_PITCH] = max(metrics[G.M_MAX_PITCH], abs(xm[S.THETA]))
+    speed = _norm3(xm[S.VX], xm[S.VY], xm[S.VZ])
+    metrics[G.M_MAX_SPEED] = max(metrics[G.M_MAX_SPEED], speed)
+    dist = _norm3(x[0] - goal[0], x[1] - goal[1], x[2] - goal[2])
+    yaw_err = abs(wrap_angle(xm[S.PSI] - goal[3]))
+    if yaw_err <= cfg.goal_yaw_tolerance_rad:
+        if math.isnan(metrics[G.M_T_YAW]):
+            metrics[G.M_T_YAW] = t
+        if dist <= cfg.goal_tolerance_m and math.isnan(metrics[G.M_T_GOAL]):
+            metrics[G.M_T_GOAL] = t
+    if not last:
+        jerk_sq = outs[0, 3] * outs[0, 3] + outs[1, 3] * outs[1, 3] + outs[2, 3] * outs[2, 3]
+        metrics[G.M_JERK_SQ] += jerk_sq * dt
+    return dist
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _plausibility(xm, cfg) -> tuple:
+    """The first plausibility limit the model view ``xm`` (14,) crosses: (reason, value)."""
+    speed = _norm3(xm[S.VX], xm[S.VY], xm[S.VZ])
+    if not speed <= cfg.max_speed_mps:
+        return _R_SPEED, speed
+    tilt = max(abs(xm[S.PHI]), abs(xm[S.THETA]))
+    if not tilt <= cfg.max_tilt_rad:
+        return _R_TILT, tilt
+    if not xm[S.U1] <= cfg.max_thrust_N:
+        return _R_THRUST, xm[S.U1]
+    rate = max(abs(xm[S.P]), max(abs(xm[S.Q]), abs(xm[S.R])))
+    if not rate <= cfg.max_rate_radps:
+        return _R_RATE, rate
+    return _R_NONE, 0.0
+
+
+def _init_metrics(metrics: np.ndarray) -> None:
+    metrics[:] = 0.0
+    metrics[G.M_MIN_RHO] = np.inf
+    metrics[G.M_COLLISION_T] = np.nan
+    metrics[G.M_THRUST_MIN] = np.inf
+    metrics[G.M_THRUST_MAX] = -np.inf
+    metrics[G.M_MIN_ROTOR_F] = np.inf
+    metrics[G.M_T_GOAL] = np.nan
+    metrics[G.M_T_YAW] = np.nan
+
+
+_init_metrics_compiled = njit(cache=True, error_model="numpy", inline="always")(_init_metrics)
+
+
+# ---------------------------------------------------------------------------------------------
+# the driver
+
+
+class RunEnd(NamedTuple):
+    """How ``run_loop`` ended."""
+
+    n_rows: int
+    """Rows written."""
+    status: int
+    """``Status`` code."""
+    t_end_s: float
+    """Time of the last state (s)."""
+    n_scans: int
+    """Scans logged."""
+    reason: int
+    """``Reason`` code of the event that decided the status."""
+    value: float
+    """Its value (units of the reason)."""
+    t_reason_s: float
+    """When (s)."""
+    stop: int
+    """``Reason`` code of the event that stopped the run early (NONE: it ran to the end)."""
+    stop_value: float
+    """Its value (units of the reason)."""
+    t_stop_s: float
+    """When (s)."""
+
+
+@njit(cache=True, error_model="numpy")
+def run_loop(spec, x0, scr, out) -> tuple:
+    """Integrate the closed loop of ``spec`` (a ``RunSpec``) from ``x0`` (14,) for
+    ``spec.config.n_steps`` RK4 steps with the scratch ``scr`` and the outputs ``out``
+    (``Outputs``). Returns the fields of ``RunEnd``."""
+    spec, scr, out = borrow_tree(spec), borrow_tree(scr), borrow_tree(out)
+    cfg, goal = spec.config, spec.goal
+    rows, metrics = out.rows, out.metrics
+    n = x0.shape[0]
+    # one buffer owns the integrator's memory, kept alive to the end; the loop works on
+    # borrowed views of it
+    buf = np.zeros(8 * n)
+    x = borrowed(buf[0:n])
+    xn = borrowed(buf[n : 2 * n])
+    work = Rk4Work(
+        borrowed(buf[2 * n : 6 * n].reshape((4, n))),
+        borrowed(buf[6 * n : 7 * n]),
+        borrowed(buf[7 * n : 8 * n]),
+    )
+    for i in range(n):
+        x[i] = x0[i]
+    system = ClosedLoop(spec, scr)
+    rep, xm = scr.report, scr.xm
+    _init_metrics_compiled(metrics)
+    dt = cfg.dt_s
+    # the status and the event that decided it; the event that stopped the run, if any
+    status, reason, value, t_reason = _COMPLETED, 0, np.nan, np.nan
+    stop, stop_value, t_stop = 0, np.nan, np.nan
+    n_rows = 0
+    n_scans = 0
+    best = np.inf  # closest approach to the goal so far (m)
+    best_at_window = np.inf
+    k = 0
+    t = 0.0
+    while True:
+        t = k * dt
+        last = k == cfg.n_steps
+        n_scans += sample(spec.sensor, k, x, spec, scr, out)
+        rep[R_FAIL_STATUS] = 0.0
+        st_first, st_any = rk4_step(system, t, x, dt, work, xn)
+        rho = rep[R_RHO]
+        F1, F2, F3, F4 = rotor_forces(spec.allocation, rep[R_U1], rep[R_U2], rep[R_U3], rep[R_U4])
+        if k % cfg.output_every == 0 and n_rows < rows.shape[0]:
+            _log(rows, n_rows, t, xm, rep, F1, F2, F3, F4)
+            n_rows += 1
+        if st_first == FL_OK:
+            f_min = min(min(F1, F2), min(F3, F4))
+            dist = _accumulate(metrics, t, dt, x, xm, scr.outs, rho, f_min, goal, cfg, last)
+            # flags: the first of a collision and an implausible state decides the status
+            if status == _COMPLETED:
+                if rho <= 0.0:
+                    status, reason, value, t_reason = _COLLIDED, _R_COLLISION, rho, t
+                else:
+                    code, val = _plausibility(xm, cfg)
+                    if code != 0:
+                        status, reason, value, t_reason = _IMPLAUSIBLE, code, val, t
+            # stops
+            best = min(best, dist)
+            if cfg.progress_window_steps > 0 and k > 0 and k % cfg.progress_window_steps == 0:
+                if dist > cfg.trap_distance_m and not best_at_window - best >= cfg.min_progress_m:
+                    stop, stop_value, t_stop = _R_NO_PROGRESS, dist, t
+                    if status == _COMPLETED:
+                        status, reason, value, t_reason = _TRAPPED, stop, stop_value, t_stop
+                    break
+                best_at_window = best
+            if last and cfg.progress_window_steps > 0 and status == _COMPLETED:
+                speed = _norm3(xm[S.VX], xm[S.VY], xm[S.VZ])
+                if dist > cfg.goal_tolerance_m and speed < cfg.trapped_speed_mps:
+                    status, reason, value, t_reason = _TRAPPED, _R_STOPPED_AWAY, dist, t
+        if st_first != FL_OK or (st_any != FL_OK and not last):
+            stop, stop_value, t_stop = int(rep[R_FAIL_STATUS]), rep[R_FAIL_VALUE], t
+            if status == _COMPLETED:
+                status, reason, value, t_reason = _SINGULAR, stop, stop_value, t_stop
+            break
+        if last:
+            break
+        finite = True
+        for i in range(n):
+            if not math.isfinite(xn[i]):
+                finite = False
+        far = _norm3(xn[0], xn[1], xn[2])
+        if not finite or far > cfg.divergence_m:
+            t = (k + 1) * dt
+            stop = _R_NOT_FINITE if not finite else _R_TOO_FAR
+            stop_value, t_stop = far, t
+            if status == _COMPLETED:
+                status, reason, value, t_reason = _DIVERGED, stop, stop_value, t_stop
+            break
+        metrics[G.M_PATH] += _norm3(xn[0] - x[0], xn[1] - x[1], xn[2] - x[2])
+        for i in range(n):
+            x[i] = xn[i]
+        k += 1
+    keep_alive(buf)
+    return n_rows, status, t, n_scans, reason, value, t_reason, stop, stop_value, t_stop

@@ -1,0 +1,580 @@
+"""The closed loop's stages: small records that are their parameters, and their kernels.
+
+The loop is the report's block diagram (design §11), read in this order at every evaluation:
+
+    sense -> plan -> filter -> control -> allocate -> plant
+
+Each stage is a ``NamedTuple`` record holding its parameters (``ExactSensor``,
+``LaserSensor``, ``FieldPlanner``, ``TrackingPlanner``, ``NoFilter``,
+``FeedbackLinearization``, ``Allocation``, ``RotorClamp``, ``ModelPlant``, ``ChainPlant``).
+``KERNELS`` maps each record type to its kernels, once. The slot functions below (``sense``,
+``plan``, ...) call the kernel of the record they are given; in compiled code the record's
+*type* picks the kernel at compile time (an inlined overload), so the compiled loop holds no
+run-time branch on options and the on-disk kernel cache works as for any other function.
+Called from Python (``NUMBA_DISABLE_JIT=1``) the same slots dispatch by ``type(record)``.
+
+Adding a stage: write its record and its kernel here and add one line to ``KERNELS``; the
+compile step (``sim.compile``) decides when a scenario uses it.
+
+Kernel arguments: ``t`` time (s); ``xs`` the integrated state (14,) of plant and controller
+(``model.state`` layout); ``outs`` (4, 4) the outputs x, y, z, psi and their derivatives 0..3
+(m, m/s, m/s^2, m/s^3; rad, rad/s); ``spec`` the run's ``RunSpec``; ``scr`` its ``Scratch``;
+``want`` whether this evaluation is recorded (the step's first RK4 stage).
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+from typing import Any, NamedTuple
+
+import numpy as np
+from numba import njit, types
+from numba.core import errors
+from numba.extending import overload
+
+from quadfield.control.feedback_linearization import (
+    FL_OK,
+    linearizing_inputs_trig,
+    output_derivatives_trig,
+    singularity_trig,
+)
+from quadfield.control.references import Reference, evaluate_reference
+from quadfield.model import state as S
+from quadfield.model.allocation import forces_from_inputs, inputs_from_forces
+from quadfield.model.dynamics import plant_derivative_trig
+from quadfield.model.flatness import extended_state_from_flat
+from quadfield.model.frames import Trig, attitude_trig, wrap_angle
+from quadfield.navigation.potential import (
+    FieldGains,
+    field_command_from,
+    khatib_magnitude,
+    repulsion,
+)
+from quadfield.sensors.laser import LaserParams, nearest_return, scan
+from quadfield.world.shapes import nearest
+
+_kernel = njit(cache=True, error_model="numpy", inline="always")
+"""How stage kernels are compiled: inlined into the loop that calls them."""
+
+# ---------------------------------------------------------------------------------------------
+# the records
+
+
+class ExactSensor(NamedTuple):
+    """Exact sensing: the clearance and its gradient from the world's signed distances."""
+
+    radius_m: float
+    """Bounding-sphere radius r of the vehicle: rho = rho_real - r (eq. 30) (m)."""
+
+
+class LaserSensor(NamedTuple):
+    """The body-mounted laser scanner (design §10): a scan every ``params.scan_every`` steps,
+    held in between; the field is fed the nearest return."""
+
+    params: LaserParams
+    """Ranges (m), noise (m), dropouts, rate (in steps), logging."""
+    dirs_B: np.ndarray
+    """(n_rays, 3) unit ray directions in the body frame."""
+    rng: np.random.Generator
+    """The run's own random generator for noise and dropouts."""
+    radius_m: float
+    """Bounding-sphere radius r of the vehicle (m)."""
+
+
+class FieldPlanner(NamedTuple):
+    """Potential-field guidance, eqs. (32)–(33) (design §4)."""
+
+    gains: FieldGains
+    """Attraction, repulsion and damping gains."""
+    goal: tuple
+    """(x, y, z (m), psi (rad)) of the goal, a tuple (a value: nothing to count)."""
+
+
+class TrackingPlanner(NamedTuple):
+    """Tracking guidance, eq. (21): the reference's snap plus weighted errors."""
+
+    ref: Reference
+    """The reference trajectory."""
+    gains_c: np.ndarray
+    """(4, 4) gains c_j per output (yaw row: c0, c1, 0, 0)."""
+
+
+class NoFilter(NamedTuple):
+    """The filter slot left empty: the planner's command passes unchanged."""
+
+    unused: float = 0.0
+    """No parameter (a record needs one field)."""
+
+
+class FeedbackLinearization(NamedTuple):
+    """Feedback linearization with dynamic extension, eqs. (13)–(15) (design §3); its state
+    is (U1 (N), eta (N/s)), the last two entries of the integrated state."""
+
+    vp: Any
+    """VehicleParams of the model the controller inverts."""
+    min_thrust_N: float
+    """Singularity guard on U1 (N)."""
+    min_cos: float
+    """Singularity guard on |cos(phi)| and |cos(theta)|."""
+
+
+class Allocation(NamedTuple):
+    """Rotor forces from the inputs, eq. (3) corrected (E1); the inputs pass unchanged."""
+
+    unused: float = 0.0
+    """No parameter (a record needs one field)."""
+
+
+class RotorClamp(NamedTuple):
+    """Rotor forces clamped to [min_force_N, max_force_N]; the plant gets the inputs of the
+    clamped forces (eq. 2)."""
+
+    min_force_N: float
+    """Lowest rotor force (N)."""
+    max_force_N: float
+    """Highest rotor force (N)."""
+
+
+class ModelPlant(NamedTuple):
+    """The model plant: eq. (4) driven by the applied inputs."""
+
+    vp: Any
+    """VehicleParams."""
+
+
+class ChainPlant(NamedTuple):
+    """The chain plant: ideal integrators x^(4) = v, psi'' = v4 (the report's fig. 6); its
+    attitude, rates and inputs are shown through differential flatness."""
+
+    vp: Any
+    """VehicleParams (for the flatness view and the inputs shown)."""
+
+
+# ---------------------------------------------------------------------------------------------
+# sensors: ``sample`` at the start of a step (a scan when one is due), ``sense`` at every
+# evaluation -> (rho (m) true clearance, rho as sensed (m), unit gradient gx, gy, gz)
+
+
+@_kernel
+def _sample_none(sensor, k, x, spec, scr, out) -> int:
+    return 0
+
+
+@_kernel
+def _sense_exact(sensor, t, outs, spec, scr, want) -> tuple:
+    w = spec.world
+    _, d, gx, gy, gz = nearest(w.kinds, w.data, outs[0, 0], outs[1, 0], outs[2, 0])
+    rho = d - sensor.radius_m
+    return rho, rho, gx, gy, gz
+
+
+@njit(cache=True, error_model="numpy")
+def _laser_scan(k, x, xm, sensor, world, sense, ranges, scan_log) -> int:
+    """One scan at step ``k`` from position x[:3] and the attitude in ``xm``: the estimate into
+    ``sense``, the scan into ``scan_log`` when it is one to keep. Returns 1 when logged."""
+    lp = sensor.params
+    tr = attitude_trig(xm[S.PHI], xm[S.THETA], xm[S.PSI])
+    scan(x[0], x[1], x[2], tr, sensor.dirs_B, world.kinds, world.data, lp, sensor.rng, ranges)
+    rho_real, gx, gy, gz = nearest_return(ranges, sensor.dirs_B, tr, lp)
+    sense[0], sense[1], sense[2], sense[3] = rho_real, gx, gy, gz
+    scan_index = k // lp.scan_every
+    if scan_index % lp.keep_every != 0:
+        return 0
+    slot = scan_index // lp.keep_every
+    if slot >= scan_log.shape[0]:
+        return 0
+    scan_log[slot, 0] = k * lp.dt_s
+    for i in range(3):
+        scan_log[slot, 1 + i] = x[i]
+        scan_log[slot, 4 + i] = xm[S.PHI + i]
+    for j in range(ranges.shape[0]):
+        scan_log[slot, 7 + j] = ranges[j]
+    return 1
+
+
+@_kernel
+def _sample_laser(sensor, k, x, spec, scr, out) -> int:
+    if k % sensor.params.scan_every != 0:
+        return 0
+    xm = scr.xm
+    model_view(spec.plant, x, xm)
+    return _laser_scan(k, x, xm, sensor, spec.world, scr.sense, scr.ranges, out.scan_log)
+
+
+@_kernel
+def _sense_laser(sensor, t, outs, spec, scr, want) -> tuple:
+    sense = scr.sense
+    rho_est = sense[0] - sensor.radius_m
+    rho = np.nan  # the true clearance, only where it is recorded
+    if want:
+        w = spec.world
+        rho = nearest(w.kinds, w.data, outs[0, 0], outs[1, 0], outs[2, 0])[1] - sensor.radius_m
+    return rho, rho_est, sense[1], sense[2], sense[3]
+
+
+# ---------------------------------------------------------------------------------------------
+# planners -> (v1, v2, v3 (m/s^4), v4 (rad/s^2))
+
+
+@_kernel
+def _plan_field(planner, t, outs, rho, gx, gy, gz, spec, scr) -> tuple:
+    gains = planner.gains
+    if gains.sum_obstacles:
+        w = spec.world
+        fx, fy, fz, _ = repulsion(outs[0, 0], outs[1, 0], outs[2, 0], w.kinds, w.data, gains)
+    else:
+        mag = khatib_magnitude(rho, gains)
+        fx, fy, fz = mag * gx, mag * gy, mag * gz
+    return field_command_from(outs, planner.goal, gains, fx, fy, fz)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _tracking_axis(i, outs, gains_c, refbuf) -> float:
+    """Eq. (21) for position axis i: the reference snap plus the weighted errors (m/s^4)."""
+    acc = refbuf[i, 4]
+    for j in range(4):
+        acc += gains_c[i, j] * (refbuf[i, j] - outs[i, j])
+    return acc
+
+
+@_kernel
+def _plan_tracking(planner, t, outs, rho, gx, gy, gz, spec, scr) -> tuple:
+    ref, c, refbuf = planner.ref, planner.gains_c, scr.refbuf
+    evaluate_reference(ref.kind, ref.breaks_s, ref.coeffs, ref.circle, t, refbuf)
+    v1 = _tracking_axis(0, outs, c, refbuf)
+    v2 = _tracking_axis(1, outs, c, refbuf)
+    v3 = _tracking_axis(2, outs, c, refbuf)
+    e_psi = wrap_angle(refbuf[3, 0] - outs[3, 0])
+    v4 = refbuf[3, 2] + c[3, 0] * e_psi + c[3, 1] * (refbuf[3, 1] - outs[3, 1])
+    return v1, v2, v3, v4
+
+
+# ---------------------------------------------------------------------------------------------
+# filters -> the command (v1..v4) after the filter
+
+
+@_kernel
+def _filter_none(filt, t, outs, v1, v2, v3, v4, spec) -> tuple:
+    return v1, v2, v3, v4
+
+
+# ---------------------------------------------------------------------------------------------
+# controllers -> (status (FL_*), guard value, U1~ (N/s^2), U2, U3, U4 (N)); and the derivative
+# of the controller's own state
+
+
+@_kernel
+def _control_fl(ctrl, plant, xs, xm, tr, v1, v2, v3, v4, want) -> tuple:
+    if is_linearized(plant):  # the chain: the plant integrates v; the inputs are only shown
+        if not want:
+            return FL_OK, 0.0, 0.0, 0.0, 0.0, 0.0
+        trm = attitude_trig(xm[S.PHI], xm[S.THETA], xm[S.PSI])
+        Ut1, U2, U3, U4 = linearizing_inputs_trig(xm, trm, v1, v2, v3, v4, ctrl.vp)
+        return FL_OK, 0.0, Ut1, U2, U3, U4
+    status = singularity_trig(xs, tr, ctrl.min_thrust_N, ctrl.min_cos)
+    if status != FL_OK:
+        value = xs[S.U1] if status == 1 else (tr.cf if status == 2 else tr.ct)
+        return status, value, 0.0, 0.0, 0.0, 0.0
+    Ut1, U2, U3, U4 = linearizing_inputs_trig(xs, tr, v1, v2, v3, v4, ctrl.vp)
+    return FL_OK, 0.0, Ut1, U2, U3, U4
+
+
+@_kernel
+def _fl_state_derivative(ctrl, plant, xs, Ut1, out) -> None:
+    if not is_linearized(plant):  # the dynamic extension: U1' = eta, eta' = U1~ (eq. 15)
+        out[S.U1] = xs[S.ETA]
+        out[S.ETA] = Ut1
+
+
+# ---------------------------------------------------------------------------------------------
+# allocations: ``allocate`` -> the inputs the plant gets (N); ``forces`` -> F1..F4 (N)
+
+
+@_kernel
+def _allocate_plain(alloc, U1, U2, U3, U4) -> tuple:
+    return U1, U2, U3, U4
+
+
+@_kernel
+def _forces_plain(alloc, U1, U2, U3, U4) -> tuple:
+    return forces_from_inputs(U1, U2, U3, U4)
+
+
+@njit(cache=True, error_model="numpy")
+def _clamped_forces(lo, hi, U1, U2, U3, U4) -> tuple:
+    """Rotor forces (N) of the inputs (N), each clamped to [lo, hi] (N)."""
+    F1, F2, F3, F4 = forces_from_inputs(U1, U2, U3, U4)
+    return min(max(F1, lo), hi), min(max(F2, lo), hi), min(max(F3, lo), hi), min(max(F4, lo), hi)
+
+
+@_kernel
+def _allocate_clamp(alloc, U1, U2, U3, U4) -> tuple:
+    F1, F2, F3, F4 = _clamped_forces(alloc.min_force_N, alloc.max_force_N, U1, U2, U3, U4)
+    return inputs_from_forces(F1, F2, F3, F4)
+
+
+@_kernel
+def _forces_clamp(alloc, U1, U2, U3, U4) -> tuple:
+    # the applied inputs' forces, clamped again so rounding in the round trip never leaves
+    # the band
+    return _clamped_forces(alloc.min_force_N, alloc.max_force_N, U1, U2, U3, U4)
+
+
+# ---------------------------------------------------------------------------------------------
+# plants: ``observe`` -> the attitude's trigonometry, outputs into ``outs``; ``model_view`` the
+# model's 14 signals into xm; ``thrust`` (N); ``derivative`` d/dt of the plant's states
+
+
+@_kernel
+def _observe_model(plant, xs, outs) -> Trig:
+    tr = attitude_trig(xs[S.PHI], xs[S.THETA], xs[S.PSI])
+    output_derivatives_trig(xs, tr, plant.vp, outs)
+    return tr
+
+
+@njit(cache=True, error_model="numpy")
+def _outputs_from_chain(xs: np.ndarray, outs: np.ndarray) -> None:
+    """The chain's outputs (4, 4) straight from its states (14,)."""
+    for i in range(3):
+        for k in range(4):
+            outs[i, k] = xs[S.C_POS + 3 * k + i]
+    outs[3, 0] = xs[S.C_PSI]
+    outs[3, 1] = xs[S.C_PSI_DOT]
+    outs[3, 2] = 0.0
+    outs[3, 3] = 0.0
+
+
+@_kernel
+def _observe_chain(plant, xs, outs) -> Trig:
+    _outputs_from_chain(xs, outs)
+    return Trig(1.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0)  # unused: the chain has no attitude state
+
+
+@_kernel
+def _model_view_model(plant, xs, xm) -> None:
+    for i in range(S.N_EXTENDED):
+        xm[i] = xs[i]
+
+
+@njit(cache=True, error_model="numpy")
+def model_view_of_chain(xs: np.ndarray, vp, xm: np.ndarray) -> None:
+    """The model's 14 signals (xm) of a chain state (14,), by differential flatness."""
+    for i in range(3):
+        xm[i] = xs[i]
+    extended_state_from_flat(
+        xs[S.C_VEL : S.C_VEL + 3],
+        xs[S.C_ACC : S.C_ACC + 3],
+        xs[S.C_JERK : S.C_JERK + 3],
+        xs[S.C_PSI],
+        xs[S.C_PSI_DOT],
+        vp,
+        xm,
+    )
+
+
+@_kernel
+def _model_view_chain(plant, xs, xm) -> None:
+    model_view_of_chain(xs, plant.vp, xm)
+
+
+@_kernel
+def _thrust_model(plant, xs, xm) -> float:
+    return xs[S.U1]
+
+
+@_kernel
+def _thrust_chain(plant, xs, xm) -> float:
+    return xm[S.U1]
+
+
+@_kernel
+def _derivative_model(plant, xs, tr, v1, v2, v3, v4, U1, U2, U3, U4, out) -> None:
+    plant_derivative_trig(xs, tr, U1, U2, U3, U4, plant.vp, out)
+
+
+@_kernel
+def _derivative_chain(plant, xs, tr, v1, v2, v3, v4, U1, U2, U3, U4, out) -> None:
+    for i in range(9):
+        out[S.C_POS + i] = xs[S.C_VEL + i]
+    out[S.C_JERK + 0] = v1
+    out[S.C_JERK + 1] = v2
+    out[S.C_JERK + 2] = v3
+    out[S.C_PSI] = xs[S.C_PSI_DOT]
+    out[S.C_PSI_DOT] = v4
+
+
+# ---------------------------------------------------------------------------------------------
+# the registry: one line per stage record
+
+
+def _kernels(**kernels: Any) -> SimpleNamespace:
+    return SimpleNamespace(**kernels)
+
+
+@_kernel
+def _yes(plant) -> bool:
+    return True
+
+
+@_kernel
+def _no(plant) -> bool:
+    return False
+
+
+KERNELS: dict[type, SimpleNamespace] = {
+    ExactSensor: _kernels(sample=_sample_none, sense=_sense_exact),
+    LaserSensor: _kernels(sample=_sample_laser, sense=_sense_laser),
+    FieldPlanner: _kernels(plan=_plan_field),
+    TrackingPlanner: _kernels(plan=_plan_tracking),
+    NoFilter: _kernels(filter=_filter_none),
+    FeedbackLinearization: _kernels(control=_control_fl, state_derivative=_fl_state_derivative),
+    Allocation: _kernels(allocate=_allocate_plain, forces=_forces_plain),
+    RotorClamp: _kernels(allocate=_allocate_clamp, forces=_forces_clamp),
+    ModelPlant: _kernels(
+        linearized=_no,
+        observe=_observe_model,
+        model_view=_model_view_model,
+        thrust=_thrust_model,
+        derivative=_derivative_model,
+    ),
+    ChainPlant: _kernels(
+        linearized=_yes,
+        observe=_observe_chain,
+        model_view=_model_view_chain,
+        thrust=_thrust_chain,
+        derivative=_derivative_chain,
+    ),
+}
+"""Stage record type -> its kernels (and, for plants, whether the plant is the linearized
+chain, which integrates the command itself)."""
+
+SLOTS: dict[str, tuple[type, ...]] = {
+    "sensor": (ExactSensor, LaserSensor),
+    "planner": (FieldPlanner, TrackingPlanner),
+    "filter": (NoFilter,),
+    "controller": (FeedbackLinearization,),
+    "allocation": (Allocation, RotorClamp),
+    "plant": (ModelPlant, ChainPlant),
+}
+"""The loop's slots in block-diagram order and the records each accepts."""
+
+
+def _record_class(stage_type: Any) -> type:
+    """The record class of a compiled stage's type (a typing error for anything else)."""
+    if isinstance(stage_type, types.BaseNamedTuple) and stage_type.instance_class in KERNELS:
+        return stage_type.instance_class
+    names = sorted(c.__name__ for c in KERNELS)
+    raise errors.TypingError(f"{stage_type} is not a stage record (one of {names})")
+
+
+def _slot(name: str, kernel: str, params: str, doc: str) -> Any:
+    """The slot function ``name(params)`` calling the ``kernel`` of its first argument's
+    record: by ``type()`` from Python, by the record's type at compile time (inlined)."""
+    first = params.split(",")[0].strip()
+    namespace: dict[str, Any] = {"KERNELS": KERNELS}
+    exec(f"def {name}({params}):\n    return KERNELS[type({first})].{kernel}({params})\n", namespace)
+    slot = namespace[name]
+    slot.__doc__ = doc
+    slot.__module__ = __name__
+
+    def typing(*types_: Any) -> Any:
+        target = getattr(KERNELS[_record_class(types_[0])], kernel)
+        impl_ns: dict[str, Any] = {"target": target}
+        exec(f"def impl({params}):\n    return target({params})\n", impl_ns)
+        return impl_ns["impl"]
+
+    typing_ns: dict[str, Any] = {"typing": typing}
+    exec(f"def typing_{name}({params}):\n    return typing({params})\n", typing_ns)
+    overload(slot, inline="always")(typing_ns[f"typing_{name}"])
+    return slot
+
+
+# ---------------------------------------------------------------------------------------------
+# the slots (what the loop calls); each resolves its kernel from the record's type
+
+sample = _slot(
+    "sample",
+    "sample",
+    "sensor, k, x, spec, scr, out",
+    """Sensor work at the start of step ``k`` from the state ``x`` (14,) (a laser scan when one
+    is due); returns the number of scans logged into ``out.scan_log`` (0 or 1).""",
+)
+sense = _slot(
+    "sense",
+    "sense",
+    "sensor, t, outs, spec, scr, want",
+    """The sensed clearance: (rho (m, true; NaN where not needed), rho as sensed (m), unit
+    gradient gx, gy, gz) at the position in ``outs`` at time ``t`` (s).""",
+)
+plan = _slot(
+    "plan",
+    "plan",
+    "planner, t, outs, rho, gx, gy, gz, spec, scr",
+    """The command (v1, v2, v3 (m/s^4), v4 (rad/s^2)) from the outputs and the sensed
+    clearance rho (m) with its unit gradient.""",
+)
+filter_command = _slot(
+    "filter_command",
+    "filter",
+    "filt, t, outs, v1, v2, v3, v4, spec",
+    """The command (m/s^4, rad/s^2) after the filter slot (a safety filter's place).""",
+)
+control = _slot(
+    "control",
+    "control",
+    "ctrl, plant, xs, xm, tr, v1, v2, v3, v4, want",
+    """The controller: (status FL_*, the guard's value when singular, U1~ (N/s^2), U2, U3,
+    U4 (N)) for the command v (m/s^4, rad/s^2) on ``plant``.""",
+)
+controller_derivative = _slot(
+    "controller_derivative",
+    "state_derivative",
+    "ctrl, plant, xs, Ut1, out",
+    """d/dt of the controller's own states into ``out`` (the dynamic extension, N/s and
+    N/s^2, on the model plant) for U1~ (N/s^2).""",
+)
+allocate = _slot(
+    "allocate",
+    "allocate",
+    "alloc, U1, U2, U3, U4",
+    """The inputs (U1..U4, N) the plant gets for the commanded inputs (N).""",
+)
+rotor_forces = _slot(
+    "rotor_forces",
+    "forces",
+    "alloc, U1, U2, U3, U4",
+    """The rotor forces F1..F4 (N) of the applied inputs (N).""",
+)
+observe = _slot(
+    "observe",
+    "observe",
+    "plant, xs, outs",
+    """The outputs and their derivatives into ``outs`` (4, 4) from the state ``xs`` (14,);
+    returns the attitude's trigonometry (model plant).""",
+)
+model_view = _slot(
+    "model_view",
+    "model_view",
+    "plant, xs, xm",
+    """The model's 14 signals (``model.state`` layout, SI) of the state ``xs`` into ``xm``.""",
+)
+thrust = _slot(
+    "thrust",
+    "thrust",
+    "plant, xs, xm",
+    """The commanded thrust U1 (N): the controller's state (model) or the flatness view.""",
+)
+plant_derivative = _slot(
+    "plant_derivative",
+    "derivative",
+    "plant, xs, tr, v1, v2, v3, v4, U1, U2, U3, U4, out",
+    """d/dt of the plant's states into ``out``, from the command v (chain) or the applied
+    inputs U (N, model).""",
+)
+is_linearized = _slot(
+    "is_linearized",
+    "linearized",
+    "plant",
+    """Whether ``plant`` is the linearized chain (it integrates the command itself); a
+    compile-time constant in compiled code.""",
+)
