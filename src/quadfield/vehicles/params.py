@@ -1,4 +1,12 @@
-"""Vehicle parameter records and preset files (SPEC §2, §7)."""
+"""Vehicle parameter records and preset files (design §2, §7).
+
+A preset file is TOML: the eighteen ``VehicleParams`` fields (SI numbers, all required) and the
+optional ``name``, ``source``, ``notes`` (strings), ``physical`` (bool) and ``guessed`` (names of
+parameters that are estimates). ``PresetFile`` validates it as the scenario schema validates a
+scenario: unknown keys are errors, numbers are numbers (never strings or booleans), NaN and inf
+are refused, and each parameter has its sign (``POSITIVE_FIELDS`` > 0, the rotor speed sum any
+sign, the rest >= 0). ``check_params`` then adds the physical checks.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +15,11 @@ import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import NamedTuple
+from typing import Annotated, Any, NamedTuple
+
+import numpy as np
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, create_model
+from pydantic_core import PydanticCustomError
 
 from quadfield.errors import InputError
 
@@ -68,6 +80,80 @@ POSITIVE_FIELDS = (
     "yaw_moment_coeff_m",
     "thrust_coeff_N_s2_per_rad2",
 )
+"""Parameters that must be > 0."""
+SIGNED_FIELDS = ("rotor_speed_sum_rad_s",)
+"""Parameters of any sign; every other one must be >= 0."""
+
+
+class _Strict(BaseModel):
+    """Unknown keys, NaN and inf are errors; the model is read-only."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+
+
+def _number_type(name: str) -> Any:
+    """The strict number type (int or float, never a string or bool) of parameter ``name``."""
+    if name in POSITIVE_FIELDS:
+        return Annotated[float, Field(strict=True, gt=0)]
+    if name in SIGNED_FIELDS:
+        return Annotated[float, Field(strict=True)]
+    return Annotated[float, Field(strict=True, ge=0)]
+
+
+ParamsModel = create_model(  # type: ignore[call-overload]
+    "ParamsModel",
+    __doc__="The eighteen VehicleParams fields, each a finite SI number with its sign.",
+    __base__=_Strict,
+    **{name: (_number_type(name), ...) for name in FIELDS},
+)
+
+
+def _known_parameter(name: str) -> str:
+    if name not in FIELDS:
+        raise PydanticCustomError("unknown_parameter", "not a vehicle parameter")
+    return name
+
+
+class PresetFile(ParamsModel):  # type: ignore[misc,valid-type]
+    """A vehicle preset file: every ``VehicleParams`` field plus where the values come from."""
+
+    name: Annotated[str, Field(strict=True)] | None = None
+    """Preset name; the file name without ``.toml`` when absent."""
+    source: Annotated[str, Field(strict=True)] = ""
+    """Where the values come from (a paper, a data sheet)."""
+    notes: Annotated[str, Field(strict=True)] = ""
+    """Free text: known oddities of the values."""
+    physical: Annotated[bool, Field(strict=True)] = True
+    """Whether the values describe a real airframe (enables the physical checks)."""
+    guessed: list[Annotated[str, Field(strict=True), AfterValidator(_known_parameter)]] = Field(
+        default_factory=list
+    )
+    """Names of the parameters that are estimates, not taken from the source."""
+
+
+def _problem(err: Any) -> str:
+    """One pydantic error as this module has always worded it."""
+    kind, value = err["type"], err.get("input")
+    if kind == "extra_forbidden":
+        return "unknown key"
+    if kind == "missing":
+        return "missing"
+    if kind == "finite_number":
+        return f"must be a finite number, got {value}"
+    if kind == "greater_than":
+        return f"must be > {err['ctx']['gt']:g}, got {value}"
+    if kind == "greater_than_equal":
+        return f"must be >= {err['ctx']['ge']:g}, got {value}"
+    if kind in ("float_type", "float_parsing"):
+        return f"must be a number, got {value!r}"
+    return f"{err['msg']} (got {value!r})"
+
+
+def _input_error(exc: ValidationError, where: str) -> InputError:
+    """The first problem of ``exc`` as an InputError on key ``vehicle.KEY``."""
+    err = exc.errors(include_url=False)[0]
+    key = ".".join(["vehicle", *(str(part) for part in err["loc"])])
+    return InputError(where, key, _problem(err))
 
 
 @dataclass(frozen=True)
@@ -91,17 +177,16 @@ def preset_names() -> list[str]:
 def check_params(params: VehicleParams, *, physical: bool, where: str) -> None:
     """Check a parameter record; raise InputError naming ``where`` and the key.
 
-    Always: every value finite, the positive ones > 0, the rest >= 0 (rotor speed sum may have
-    any sign). For ``physical`` presets also: thrust/weight > 1 when rotors are limited, and the
-    radius of gyration of each axis below the arm length.
+    Always (``ParamsModel``): every value a finite number, the ``POSITIVE_FIELDS`` > 0, the rest
+    >= 0 (the rotor speed sum may have any sign). For ``physical`` presets also: thrust/weight > 1
+    when rotors are limited (hover within the rotors' range), and the radius of gyration of each
+    axis below the arm length.
     """
-    for key, value in params._asdict().items():
-        if not math.isfinite(value):
-            raise InputError(where, f"vehicle.{key}", f"must be a finite number, got {value}")
-        if key in POSITIVE_FIELDS and value <= 0:
-            raise InputError(where, f"vehicle.{key}", f"must be > 0, got {value}")
-        if key != "rotor_speed_sum_rad_s" and value < 0:
-            raise InputError(where, f"vehicle.{key}", f"must be >= 0, got {value}")
+    values = {k: v.item() if isinstance(v, np.generic) else v for k, v in params._asdict().items()}
+    try:
+        ParamsModel.model_validate(values)
+    except ValidationError as exc:
+        raise _input_error(exc, where) from None
     if not physical:
         return
     weight_N = params.mass_kg * params.gravity_m_per_s2
@@ -124,7 +209,10 @@ def check_params(params: VehicleParams, *, physical: bool, where: str) -> None:
 
 
 def load_preset(name_or_path: str | Path) -> VehiclePreset:
-    """Load a vehicle preset by shipped name (e.g. ``"report"``) or from a TOML file path."""
+    """Load a vehicle preset (SI units) by shipped name (e.g. ``"report"``) or from a TOML path.
+
+    The file is validated by ``PresetFile``, then by ``check_params``; any problem raises one
+    InputError naming the file (or the preset) and the key (``vehicle.mass_kg``)."""
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.exists():
         where = str(path)
@@ -145,24 +233,17 @@ def load_preset(name_or_path: str | Path) -> VehiclePreset:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(where, None, f"invalid TOML: {exc}") from None
-    meta = {"name", "source", "notes", "physical", "guessed"}
-    unknown = sorted(set(data) - meta - set(FIELDS))
-    if unknown:
-        raise InputError(where, f"vehicle.{unknown[0]}", "unknown key")
-    missing = [f for f in FIELDS if f not in data]
-    if missing:
-        raise InputError(where, f"vehicle.{missing[0]}", "missing")
-    for key in FIELDS:
-        if not isinstance(data[key], int | float) or isinstance(data[key], bool):
-            raise InputError(where, f"vehicle.{key}", f"must be a number, got {data[key]!r}")
-    params = VehicleParams(**{k: float(data[k]) for k in FIELDS})
-    physical = bool(data.get("physical", True))
-    check_params(params, physical=physical, where=where)
+    try:
+        preset = PresetFile.model_validate(data)
+    except ValidationError as exc:
+        raise _input_error(exc, where) from None
+    params = VehicleParams(**{k: float(getattr(preset, k)) for k in FIELDS})
+    check_params(params, physical=preset.physical, where=where)
     return VehiclePreset(
-        name=str(data.get("name", path.stem)),
-        source=str(data.get("source", "")),
-        notes=str(data.get("notes", "")).strip(),
-        physical=physical,
-        guessed=tuple(data.get("guessed", ())),
+        name=path.stem if preset.name is None else preset.name,
+        source=preset.source,
+        notes=preset.notes.strip(),
+        physical=preset.physical,
+        guessed=tuple(preset.guessed),
         params=params,
     )
