@@ -111,8 +111,28 @@ def write_figures(runs: PaperRuns, out: Path) -> list[Path]:
         )
         for plot, sim, title, stem in figures:
             paths.append(save(plot(pair[sim], title=title), out / f"{stem}_{gain_set}.png"))
+        view = _three_d_figure(pair, f"Sim 1–3 in 3D, {what}")
+        paths.append(save(view, out / f"sims_3d_{gain_set}.png"))
     paths.append(save(_k_a_figure(runs), out / "k_a_study.png"))
     return paths
+
+
+def _three_d_figure(pair: dict[int, list[Result]], title: str) -> Any:
+    """Sim 1, 2 and 3 side by side in 3D (paths and obstacles where they are, at equal scale
+    on x, y, z; the plane figures project the obstacles)."""
+    from quadfield.viz.figures import new_figure
+    from quadfield.viz.view3d import draw_3d, legend_3d
+
+    fig = new_figure(16.5, 5.6)
+    fig.subplots_adjust(left=0.0, right=0.99, bottom=0.0, top=0.9, wspace=0.02)
+    for sim in (1, 2, 3):
+        ax = fig.add_subplot(1, 3, sim, projection="3d", computed_zorder=False)
+        notes = draw_3d(ax, pair[sim])
+        ax.set_title(f"Sim {sim}" + (f" ({'; '.join(notes)})" if notes else ""), fontsize=9)
+        if sim == 1:
+            legend_3d(ax)
+    fig.suptitle(title)
+    return fig
 
 
 def _k_a_figure(runs: PaperRuns) -> Any:
@@ -311,6 +331,7 @@ def report_markdown(runs: PaperRuns) -> str:
             "fig11_sim1_outputs",
             "fig12_sim2_outputs",
             "sim3_xy",
+            "sims_3d",
         ):
             lines.append(f"![{stem} {gain_set}]({stem}_{gain_set}.png)")
     lines.append("![k_a study](k_a_study.png)")

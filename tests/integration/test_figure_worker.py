@@ -1,4 +1,8 @@
-"""The forked figure worker of `quadfield run` draws exactly what the main process would."""
+"""The forked figure worker of `quadfield run` draws exactly what the main process would.
+
+Nothing here waits a fixed time: a test waits for an event (a file written by a drawer, a byte
+on a pipe, a process gone), polled with a deadline.
+"""
 
 import hashlib
 import os
@@ -11,7 +15,7 @@ import pytest
 
 import quadfield
 from quadfield.viz import background
-from quadfield.viz.figures import RUN_FIGURES, draw_run_figures
+from quadfield.viz.figures import RUN_FIGURES, VIEW_3D_FIGURE, draw_run_figures
 
 
 @pytest.fixture(scope="module")
@@ -19,8 +23,8 @@ def result():
     return quadfield.simulate(quadfield.load_scenario("report-sim2", ["duration_s=3"]))
 
 
-def digests(folder):
-    return {name: hashlib.sha256((folder / name).read_bytes()).hexdigest() for name in RUN_FIGURES}
+def digests(folder, names=RUN_FIGURES):
+    return {name: hashlib.sha256((folder / name).read_bytes()).hexdigest() for name in names}
 
 
 def test_worker_draws_the_same_files_as_the_main_process(result, tmp_path):
@@ -30,6 +34,15 @@ def test_worker_draws_the_same_files_as_the_main_process(result, tmp_path):
     paths = worker.finish()
     assert sorted(p.name for p in paths) == sorted(RUN_FIGURES)
     assert digests(tmp_path / "there") == digests(tmp_path / "here")
+
+
+def test_worker_draws_the_3d_view_when_asked(result, tmp_path):
+    names = (*RUN_FIGURES, VIEW_3D_FIGURE)
+    draw_run_figures(result, tmp_path / "here", view_3d=True)
+    worker = background.FigureWorker()
+    worker.start_drawing(result, tmp_path / "there", view_3d=True)
+    assert [p.name for p in worker.finish()] == list(names)
+    assert digests(tmp_path / "there", names) == digests(tmp_path / "here", names)
 
 
 def test_without_fork_the_main_process_draws(result, tmp_path, monkeypatch):
@@ -87,7 +100,7 @@ def test_laser_runs_share_six_figures_and_the_worker_draws_them(tmp_path):
 
 
 def test_a_lost_second_drawer_is_replaced_by_the_worker(result, tmp_path, monkeypatch):
-    def lost_drawer(result, out, indices):
+    def lost_drawer(result, out, indices, view_3d=False):
         read_end, write_end = os.pipe()
         pid = os.fork()
         if pid == 0:
@@ -118,30 +131,48 @@ def test_cli_reports_a_figure_failure_in_one_line_after_writing_the_data(tmp_pat
     assert "Traceback" not in proc.stderr
     assert proc.stderr.strip().startswith("error:") and len(proc.stderr.strip().splitlines()) == 1
     assert (out / "trajectory.csv").stat().st_size > 0 and (out / "metrics.json").exists()
+    assert sorted(p.name for p in out.iterdir() if "tmp" in p.name) == []  # no temporary left
+
+
+def _within(deadline_s: float, event) -> bool:
+    """Whether ``event()`` becomes true within ``deadline_s``, polled every 20 ms."""
+    deadline = time.monotonic() + deadline_s
+    while time.monotonic() < deadline:
+        if event():
+            return True
+        time.sleep(0.02)
+    return bool(event())
 
 
 def _gone(pid: int, within_s: float) -> bool:
     """Whether process ``pid`` has exited (or is only a zombie) within ``within_s``."""
-    deadline = time.monotonic() + within_s
-    while time.monotonic() < deadline:
+
+    def gone() -> bool:
         try:
             state = Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
         except (FileNotFoundError, ProcessLookupError):
             return True
-        if state == "Z":
-            return True
-        time.sleep(0.05)
-    return False
+        return state == "Z"
+
+    return _within(within_s, gone)
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the worker forks on Linux")
 def test_a_worker_never_outlives_a_main_process_that_leaves_abruptly():
     code = (
-        "import os, time\n"
-        "from quadfield.viz.background import FigureWorker\n"
-        "w = FigureWorker()\n"
+        "import os\n"
+        "from quadfield.viz import background\n"
+        "ready, tell = os.pipe()\n"
+        "real = background._serve\n"
+        "def serve(conn, other_end):\n"
+        "    import quadfield.viz.figures  # what the worker loads before it waits for a job\n"
+        "    os.write(tell, b'1')\n"
+        "    real(conn, other_end)\n"
+        "background._serve = serve\n"
+        "w = background.FigureWorker()\n"
         "print(w._proc.pid if w._proc else -1, flush=True)\n"
-        "time.sleep(1.5)\n"
+        "if w._proc:\n"
+        "    os.read(ready, 1)  # the worker is waiting for a job\n"
         "os._exit(130)\n"  # as the command does after an interrupt, without closing it
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
@@ -150,48 +181,71 @@ def test_a_worker_never_outlives_a_main_process_that_leaves_abruptly():
         assert _gone(pid, 10.0)
 
 
-def _slow_or_failing(real, fail_indices):
-    def draw(result, out, indices=None):
-        if indices is not None and fail_indices & set(indices):
-            raise ValueError("this share cannot be drawn")
-        time.sleep(1.5)
-        return real(result, out, indices)
+class Drawers:
+    """Stand-ins for ``draw_run_figures`` in the worker and its drawer: each writes its pid
+    into ``marks`` on entry; a share holding an index of ``failing`` fails once both drawers
+    have started, any other share is held until ``release()`` (deadline 60 s)."""
 
-    return draw
+    def __init__(self, marks: Path, failing: set[int]) -> None:
+        self.marks, self.failing = marks, failing
+        marks.mkdir()
+
+    def __call__(self, result, out, indices=None, *, view_3d=False):
+        (self.marks / str(os.getpid())).write_text("")
+        if indices is not None and self.failing & set(indices):
+            assert _within(30.0, lambda: len(self.started()) >= 2)
+            raise ValueError("this share cannot be drawn")
+        _within(60.0, (self.marks.parent / "release").exists)
+        return []
+
+    def started(self) -> list[int]:
+        """Pids of the stand-ins that have started."""
+        return [int(p.name) for p in self.marks.iterdir()]
+
+    def release(self) -> None:
+        """Let every held stand-in return (any that was not stopped)."""
+        (self.marks.parent / "release").write_text("")
 
 
 def test_a_failing_worker_stops_its_drawer(result, tmp_path, monkeypatch):
     from quadfield.viz import figures
 
     mine, _ = figures.share_figures(result, 2)
-    monkeypatch.setattr(
-        figures, "draw_run_figures", _slow_or_failing(figures.draw_run_figures, set(mine))
-    )
+    drawers = Drawers(tmp_path / "started", set(mine))
+    monkeypatch.setattr(figures, "draw_run_figures", drawers)
     worker = background.FigureWorker()
     if worker._proc is None:
         pytest.skip("no forked worker here")
-    worker.start_drawing(result, tmp_path)
-    with pytest.raises(RuntimeError, match="cannot be drawn"):
-        worker.finish()
-    time.sleep(2.5)  # the drawer would have written its share by now
-    assert list(tmp_path.glob("*.png")) == []
+    worker_pid = worker._proc.pid
+    try:
+        worker.start_drawing(result, tmp_path)
+        with pytest.raises(RuntimeError, match="cannot be drawn"):
+            worker.finish()
+        (drawer,) = set(drawers.started()) - {worker_pid}
+        assert _gone(drawer, 10.0)  # stopped, not left drawing
+    finally:
+        drawers.release()
+        worker.close()
 
 
 def test_close_while_drawing_stops_worker_and_drawer(result, tmp_path, monkeypatch):
     from quadfield.viz import figures
 
-    monkeypatch.setattr(
-        figures, "draw_run_figures", _slow_or_failing(figures.draw_run_figures, set())
-    )
+    drawers = Drawers(tmp_path / "started", set())
+    monkeypatch.setattr(figures, "draw_run_figures", drawers)
     worker = background.FigureWorker()
     if worker._proc is None:
         pytest.skip("no forked worker here")
     proc = worker._proc
-    worker.start_drawing(result, tmp_path)
-    time.sleep(0.5)
-    worker.close()
-    assert not proc.is_alive()
-    time.sleep(2.0)
+    try:
+        worker.start_drawing(result, tmp_path)
+        assert _within(30.0, lambda: len(drawers.started()) == 2)  # both are drawing
+        worker.close()
+        assert not proc.is_alive()
+        (drawer,) = set(drawers.started()) - {proc.pid}
+        assert _gone(drawer, 10.0)
+    finally:
+        drawers.release()
     assert list(tmp_path.glob("*.png")) == []
 
 

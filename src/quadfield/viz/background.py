@@ -29,7 +29,9 @@ class FigureError(RuntimeError):
     """Drawing a run's figures failed; the message says which error, in one line."""
 
 
-def _draw_in_a_fork(result: Result, out: Path, indices: list[int]) -> tuple[int, int] | None:
+def _draw_in_a_fork(
+    result: Result, out: Path, indices: list[int], view_3d: bool = False
+) -> tuple[int, int] | None:
     """Fork a drawer for the figures at ``indices``; returns (pid, read end of its pipe), or
     None when no process can be forked (the caller then draws them itself)."""
     from quadfield.viz.figures import draw_run_figures
@@ -46,7 +48,8 @@ def _draw_in_a_fork(result: Result, out: Path, indices: list[int]) -> tuple[int,
             os.close(read_end)
             answer: dict[str, Any]
             try:
-                answer = {"ok": [str(p) for p in draw_run_figures(result, out, indices)]}
+                drawn = draw_run_figures(result, out, indices, view_3d=view_3d)
+                answer = {"ok": [str(p) for p in drawn]}
             except Exception as exc:
                 answer = {"error": f"{type(exc).__name__}: {exc}"}
             with os.fdopen(write_end, "w") as pipe:
@@ -86,8 +89,9 @@ def _leave(signum: int, frame: Any) -> None:
 
 
 def _serve(conn: Connection, other_end: Connection) -> None:
-    """Worker: import the figures, wait for one (result, folder), draw with a second drawer
-    forked for about half of the panels, answer with the paths in ``run_figures`` order."""
+    """Worker: import the figures, wait for one (result, folder, view_3d), draw with a second
+    drawer forked for about half of the panels, answer with the paths in ``run_figures``
+    order."""
     other_end.close()  # the main process's end: when it goes, ``recv`` sees the end of file
     signal.signal(signal.SIGTERM, _leave)
     from quadfield.viz.figures import draw_run_figures, share_figures
@@ -98,20 +102,20 @@ def _serve(conn: Connection, other_end: Connection) -> None:
         return
     if job is None:
         return
-    result, out = job
+    result, out, view_3d = job
     drawer = None
     try:
         Path(out).mkdir(parents=True, exist_ok=True)
-        mine, theirs = share_figures(result, 2)
-        drawer = _draw_in_a_fork(result, out, theirs)
-        drawn = dict(zip(mine, draw_run_figures(result, out, mine), strict=True))
+        mine, theirs = share_figures(result, 2, view_3d=view_3d)
+        drawer = _draw_in_a_fork(result, out, theirs, view_3d)
+        drawn = dict(zip(mine, draw_run_figures(result, out, mine, view_3d=view_3d), strict=True))
         theirs_drawn = None
         if drawer is not None:
             pid, read_end = drawer
             drawer = None  # collected below: nothing to stop any more
             theirs_drawn = _collect(pid, read_end)
         if theirs_drawn is None:  # no second drawer, or it was lost: draw its share here
-            theirs_drawn = draw_run_figures(result, out, theirs)
+            theirs_drawn = draw_run_figures(result, out, theirs, view_3d=view_3d)
         drawn.update(zip(theirs, theirs_drawn, strict=True))
         conn.send(("ok", [drawn[i] for i in sorted(drawn)]))
     except FigureError as exc:  # the second drawer's error, already described
@@ -137,7 +141,7 @@ class FigureWorker:
     def __init__(self) -> None:
         self._proc: Any = None
         self._conn: Connection | None = None
-        self._job: tuple[Result, Path] | None = None
+        self._job: tuple[Result, Path, bool] | None = None
         if not sys.platform.startswith("linux") or _usable_cores() < 2:
             return
         try:
@@ -150,9 +154,10 @@ class FigureWorker:
         except (OSError, ValueError):
             self._proc = None
 
-    def start_drawing(self, result: Result, out: Path) -> None:
-        """Hand ``result`` to the worker, which draws its figures into ``out`` meanwhile."""
-        self._job = (result, out)
+    def start_drawing(self, result: Result, out: Path, *, view_3d: bool = False) -> None:
+        """Hand ``result`` to the worker, which draws its figures into ``out`` meanwhile
+        (``view_3d``: the 3D view too, see ``figures.run_figures``)."""
+        self._job = (result, out, view_3d)
         if self._proc is not None and self._conn is not None:
             try:
                 self._conn.send(self._job)
@@ -177,8 +182,9 @@ class FigureWorker:
 
         if self._job is None:
             raise RuntimeError("finish() before start_drawing()")
+        result, out, view_3d = self._job
         try:
-            return draw_run_figures(*self._job)
+            return draw_run_figures(result, out, view_3d=view_3d)
         except Exception as exc:
             raise FigureError(f"drawing the figures failed: {type(exc).__name__}: {exc}") from exc
 

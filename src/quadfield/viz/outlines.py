@@ -13,7 +13,27 @@ import math
 
 import numpy as np
 
-from quadfield.world.kinds import BOX, CAPSULE, CYLINDER, HALFSPACE, SPHERE
+from quadfield.world.kinds import (
+    BOX,
+    BOX_CENTER,
+    BOX_HALF,
+    BOX_ROTATION,
+    CAPSULE,
+    CAPSULE_A,
+    CAPSULE_B,
+    CAPSULE_RADIUS,
+    CYLINDER,
+    CYLINDER_AXIS,
+    CYLINDER_CENTER,
+    CYLINDER_HALF_LENGTH,
+    CYLINDER_RADIUS,
+    HALFSPACE,
+    HALFSPACE_NORMAL,
+    HALFSPACE_POINT,
+    SPHERE,
+    SPHERE_CENTER,
+    SPHERE_RADIUS,
+)
 
 FAR_M = 1000.0
 """Infinite shapes are cut this far out (m); their outline does not set the view's limits."""
@@ -29,8 +49,14 @@ def _perpendicular_pair(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return e1, np.cross(axis, e1)
 
 
+def vector_at(row: np.ndarray, offset: int) -> np.ndarray:
+    """The (3,) vector field of an obstacle ``row`` that starts at column ``offset`` (one of
+    the ``quadfield.world.kinds`` offsets; m for points, unit for directions)."""
+    return row[offset : offset + 3]
+
+
 def _halfspace_corners(row: np.ndarray) -> np.ndarray:
-    point, normal = row[:3], row[3:6]
+    point, normal = vector_at(row, HALFSPACE_POINT), vector_at(row, HALFSPACE_NORMAL)
     e1, e2 = _perpendicular_pair(normal)
     corners = [point + FAR_M * (a * e1 + b * e2) for a in (-1, 1) for b in (-1, 1)]
     return np.array(corners + [c - FAR_M * normal for c in corners])
@@ -43,14 +69,15 @@ def support_points(kind: int, row: np.ndarray, directions: np.ndarray) -> np.nda
     half-space is the box of side 2 ``FAR_M`` behind its plane."""
     e = directions
     if kind == SPHERE:
-        return row[:3] + row[3] * e
+        return vector_at(row, SPHERE_CENTER) + row[SPHERE_RADIUS] * e
     if kind == CAPSULE:
-        a, b = row[:3], row[3:6]
+        a, b = vector_at(row, CAPSULE_A), vector_at(row, CAPSULE_B)
         end = np.where((e @ (b - a) > 0.0)[:, None], b, a)
-        return end + row[6] * e
+        return end + row[CAPSULE_RADIUS] * e
     if kind == CYLINDER:
-        centre, axis, radius = row[:3], row[3:6], row[6]
-        half = min(row[7], FAR_M)
+        centre, axis = vector_at(row, CYLINDER_CENTER), vector_at(row, CYLINDER_AXIS)
+        radius = row[CYLINDER_RADIUS]
+        half = min(row[CYLINDER_HALF_LENGTH], FAR_M)
         along = e @ axis
         radial = e - along[:, None] * axis
         norm = np.linalg.norm(radial, axis=1)
@@ -58,7 +85,8 @@ def support_points(kind: int, row: np.ndarray, directions: np.ndarray) -> np.nda
         rim = np.where((norm > 1e-12)[:, None], radial / safe, 0.0)
         return centre + np.sign(along)[:, None] * half * axis + radius * rim
     if kind == BOX:
-        centre, half, R = row[:3], row[3:6], row[6:15].reshape(3, 3)
+        centre, half = vector_at(row, BOX_CENTER), vector_at(row, BOX_HALF)
+        R = row[BOX_ROTATION : BOX_ROTATION + 9].reshape(3, 3)
         signs = np.where(e @ R >= 0.0, 1.0, -1.0)  # box-frame signs of each direction
         return centre + (signs * half) @ R.T
     if kind == HALFSPACE:
