@@ -46,6 +46,32 @@ def _say(text: str) -> None:
     console.print(Text(text), soft_wrap=True)
 
 
+def _print_version(value: bool) -> None:
+    """``--version``: print ``quadfield <version>`` from the package metadata and exit 0."""
+    if not value:
+        return
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        number = version("quadfield")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        from quadfield import __version__ as number
+    _say(f"quadfield {number}")
+    raise typer.Exit()
+
+
+@app.callback()
+def _options(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", callback=_print_version, is_eager=True, help="Print the version and exit."
+        ),
+    ] = False,
+) -> None:
+    """Quadrotor navigation: feedback linearization and artificial potential fields."""
+
+
 def _prepare_out(out: Path) -> None:
     """Refuse an output folder that cannot be one, before any work is done."""
     if out.exists() and not out.is_dir():
@@ -213,32 +239,62 @@ def world(
         list[str] | None,
         typer.Option(
             "--param",
-            help="A generator parameter: --param density_per_m2=0.2.",
+            help="A generator parameter: --param density_per_m2=0.2 (see --describe).",
             metavar="KEY=VALUE",
         ),
     ] = None,
     start: Annotated[str | None, typer.Option(help="Start position '\\[x, y, z]' (m).")] = None,
     goal: Annotated[str | None, typer.Option(help="Goal position '\\[x, y, z]' (m).")] = None,
     duration: Annotated[float, typer.Option(help="duration_s of the scenario (s).")] = 60.0,
+    describe: Annotated[
+        bool,
+        typer.Option(
+            "--describe",
+            help="Print the generator's parameters (default, unit, meaning) instead of a world; "
+            "without NAME, every generator's.",
+        ),
+    ] = False,
 ) -> None:
-    """Print a generated world (or an imported RotorPy world) as a scenario TOML that `run` accepts."""
+    """Print a generated world (or an imported RotorPy world) as a scenario TOML that `run` accepts.
+
+    Without NAME, lists the generators; NAME --describe shows one's parameters and defaults.
+    """
+    from quadfield.world import generators
+
+    if describe:
+        try:
+            if name is not None and name.endswith(".json"):
+                raise InputError(
+                    "--describe", None, "takes a generator name, not a RotorPy world file"
+                )
+            names = sorted(generators.GENERATORS) if name is None else [name]
+            texts = [generators.describe_generator(key) for key in names]
+        except InputError as exc:
+            _fail(exc)
+        sys.stdout.write("\n".join(texts))
+        return
+    if name is None:
+        width = max(len(key) for key in generators.GENERATORS)
+        for key in sorted(generators.GENERATORS):
+            _say(f"{key:<{width}}  {generators.summary(key)}")
+        _say("")
+        _say("Parameters, defaults and units of one: quadfield world NAME --describe")
+        return
+    _world(name, seed, param or [], start, goal, duration)
+
+
+def _world(
+    name: str, seed: int, params: list[str], start: str | None, goal: str | None, duration: float
+) -> None:
     from quadfield.scenario import toml_writer
     from quadfield.scenario.loader import parse_value, scenario_from_dict
     from quadfield.world import generators
 
-    if name is None:
-        table = Table(show_header=True, header_style="bold")
-        table.add_column("generator")
-        table.add_column("what it builds")
-        for key, fn in sorted(generators.GENERATORS.items()):
-            table.add_row(key, Text((fn.__doc__ or "").strip().splitlines()[0]))
-        console.print(table)
-        return
     try:
         overrides = {}
-        for item in param or []:
+        for item in params:
             key, sep, text = item.partition("=")
-            if not sep:
+            if not sep or not key.strip():
                 raise InputError("--param", None, f"'{item}' is not key=value")
             overrides[key.strip()] = parse_value(text.strip())
         if name.endswith(".json"):

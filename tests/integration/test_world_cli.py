@@ -9,6 +9,7 @@ import pytest
 
 import quadfield
 from quadfield.viz.figures import draw_run_figures
+from quadfield.world.generators import PARAMETERS, generate, world_to_scenario_dict
 
 DATA = Path(__file__).parent.parent / "data"
 
@@ -19,9 +20,10 @@ def cli(*args):
     return subprocess.run([*cmd, *args], capture_output=True, text=True, timeout=300)
 
 
-def test_world_lists_the_generators():
+def test_world_lists_the_generators_each_with_its_whole_summary():
     proc = cli("world")
-    assert proc.returncode == 0
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
     for name in (
         "poisson_forest",
         "random_spheres",
@@ -29,7 +31,45 @@ def test_world_lists_the_generators():
         "narrow_passage",
         "goal_near_obstacle",
     ):
-        assert name in proc.stdout
+        (line,) = [line for line in lines if line.split()[:1] == [name]]
+        # one line per generator, the model's summary whole (a sentence, up to its full stop)
+        assert " ".join(line.split()[1:]) == " ".join(PARAMETERS[name].summary.split())
+        assert line.endswith(".")
+    assert "quadfield world NAME --describe" in proc.stdout
+
+
+def test_world_describe_shows_each_parameter_default_and_unit():
+    proc = cli("world", "random_spheres", "--describe")
+    assert proc.returncode == 0, proc.stderr
+    text = proc.stdout
+    assert text.startswith(f"random_spheres: {PARAMETERS['random_spheres'].summary}\n")
+    # the defaults as the generator's signature has them, written as TOML
+    assert "\n  count = 20\n" in text
+    assert "\n  radius_range_m = [0.3, 1.0]  (m)\n" in text
+    assert "\n  region_m = [[0.0, 20.0], [0.0, 20.0], [2.0, 12.0]]  (m)\n" in text
+    assert "\n  clearance_m = 1.0  (m)\n" in text
+    assert "accepts an integer >= 0, <= 100000" in text
+    every = cli("world", "--describe")
+    assert every.returncode == 0
+    assert every.stdout.count("parameters (--param KEY=VALUE") == 5
+    assert text in every.stdout
+
+
+def test_world_describe_refuses_what_is_not_a_generator():
+    for args, needle in (
+        (("world", "maze", "--describe"), "no such generator"),
+        (("world", str(DATA / "rotorpy_small.json"), "--describe"), "generator name"),
+    ):
+        proc = cli(*args)
+        assert proc.returncode == 2 and needle in proc.stderr and proc.stdout == ""
+        assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_world_random_heading_from_the_command_line():
+    proc = cli("world", "narrow_passage", "--seed", "3", "--param", "heading_rad=random")
+    assert proc.returncode == 0, proc.stderr
+    world = generate("narrow_passage", 3, heading_rad=None)
+    assert tomllib.loads(proc.stdout)["obstacles"] == world_to_scenario_dict(world)["obstacles"]
 
 
 def test_world_help_shows_the_position_format():
@@ -79,6 +119,11 @@ def test_world_imports_a_rotorpy_file(tmp_path):
         (("world", "no_such_world"), "no such generator"),
         (("world", "poisson_forest", "--param", "density_per_m2=-1"), "density_per_m2"),
         (("world", "poisson_forest", "--param", "nonsense"), "key=value"),
+        (("world", "poisson_forest", "--param", "=3"), "key=value"),
+        (
+            ("world", "poisson_forest", "--duration", "inf"),
+            "'duration_s': Input should be a finite",
+        ),
         (("world", "poisson_forest", "--goal", "[1, 2]"), "--goal"),
         (("world", str(DATA / "rotorpy_small.json")), "--start"),
         (
@@ -100,6 +145,33 @@ def test_world_bad_input_is_one_line_exit_2(args, needle):
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and needle in lines[0], proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize(
+    ("name", "param", "key", "problem"),
+    [
+        ("poisson_forest", "density_per_m2=nan", "density_per_m2", "finite number (got nan)"),
+        ("poisson_forest", "density_per_m2=1e308", "density_per_m2", "more than 100000"),
+        ("poisson_forest", "density_per_m2=fast", "density_per_m2", "valid number (got 'fast')"),
+        ("poisson_forest", "region_m=[]", "region_m", "expected [[xmin, xmax], [ymin, ymax]]"),
+        ("poisson_forest", "region_m=[[0, 1], [2, 1]]", "region_m[1]", "empty"),
+        ("poisson_forest", "radius_range_m={low=1}", "radius_range_m", "expected [low, high]"),
+        ("random_spheres", "count=100000000000", "count", "less than or equal to 100000"),
+        ("random_spheres", "count=2.5", "count", "valid integer"),
+        ("concave_trap", "start_m=[0, 0]", "start_m", "expected [x, y, z] (m)"),
+        ("concave_trap", "heading_rad=inf", "heading_rad", "finite number"),
+        ("goal_near_obstacle", "obstacle=box", "obstacle", "'cylinder' or 'sphere'"),
+        ("goal_near_obstacle", "offset_m=[[[1]]]", "offset_m", "valid number"),
+        ("narrow_passage", "gaps_m=1", "gaps_m", "unknown parameter; narrow_passage takes: gap_m"),
+    ],
+)
+def test_world_bad_param_names_generator_key_and_problem(name, param, key, problem):
+    proc = cli("world", name, "--param", param)
+    assert proc.returncode == 2 and proc.stdout == ""
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith(f"error: generator '{name}': key '{key}': ")
+    assert problem in lines[0]
 
 
 def test_laser_run_draws_the_scan_figures(tmp_path):

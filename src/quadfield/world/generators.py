@@ -926,7 +926,7 @@ def describe_generator(name: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-_DURATION = TypeAdapter(Positive)
+_DURATION = TypeAdapter(Annotated[Positive, Field(allow_inf_nan=False)])
 
 
 def world_to_scenario_dict(world: World, *, duration_s: float = 60.0) -> dict[str, Any]:
@@ -942,7 +942,7 @@ def world_to_scenario_dict(world: World, *, duration_s: float = 60.0) -> dict[st
     except ValidationError as exc:
         err = exc.errors(include_url=False)[0]
         raise InputError(
-            "world_to_scenario_dict",
+            f"world '{world.name}'",
             "duration_s",
             f"{err['msg']} (got {_short(err.get('input'))})",
         ) from None
