@@ -97,11 +97,7 @@ def test_obstacles_round_trip_through_toml():
 
 
 def test_obstacles_load_as_a_scenario(tmp_path):
-    """With boxes and halfspaces in the scenario schema, an imported world is a valid scenario."""
-    from quadfield.scenario import schema
-
-    if not (hasattr(schema, "Box") and hasattr(schema, "HalfSpace")):
-        pytest.skip("this scenario schema has no box or halfspace obstacles")
+    """An imported world, boxes and bounding halfspaces, is a valid scenario."""
     import quadfield
 
     obstacles = load_rotorpy_world(DATA / "rotorpy_small.json", include_bounds=True)
