@@ -20,6 +20,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from quadfield.world import kinds
 from quadfield.world.shapes import (
     BOX,
     CAPSULE,
@@ -748,6 +749,53 @@ def test_builders_store_the_documented_layout():
     kind, row = row_for_sphere((1, 2, 3), 4)
     assert kind == SPHERE
     np.testing.assert_array_equal(row, [1, 2, 3, 4] + [0] * 12)
+
+
+def test_named_columns_are_the_documented_layout():
+    """The column offsets of ``world.kinds`` sit where the builders put each field (the layout
+    pinned by number in the test above), and no two fields of a kind overlap."""
+    widths = {
+        SPHERE: {"SPHERE_CENTER": 3, "SPHERE_RADIUS": 1},
+        CYLINDER: {
+            "CYLINDER_CENTER": 3,
+            "CYLINDER_AXIS": 3,
+            "CYLINDER_RADIUS": 1,
+            "CYLINDER_HALF_LENGTH": 1,
+        },
+        BOX: {"BOX_CENTER": 3, "BOX_HALF": 3, "BOX_ROTATION": 9},
+        HALFSPACE: {"HALFSPACE_POINT": 3, "HALFSPACE_NORMAL": 3},
+        CAPSULE: {"CAPSULE_A": 3, "CAPSULE_B": 3, "CAPSULE_RADIUS": 1},
+    }
+    for fields in widths.values():
+        used = [
+            c
+            for name, w in fields.items()
+            for c in range(getattr(kinds, name), getattr(kinds, name) + w)
+        ]
+        assert len(used) == len(set(used)) and max(used) < ROW
+    _, row = row_for_sphere((1, 2, 3), 4)
+    assert list(row[kinds.SPHERE_CENTER : kinds.SPHERE_CENTER + 3]) == [1, 2, 3]
+    assert row[kinds.SPHERE_RADIUS] == 4
+    _, row = row_for_cylinder((1, 2, 3), (0, 0, -2), 0.5, 4.0)
+    assert list(row[kinds.CYLINDER_CENTER : kinds.CYLINDER_CENTER + 3]) == [1, 2, 3]
+    assert list(row[kinds.CYLINDER_AXIS : kinds.CYLINDER_AXIS + 3]) == [0, 0, -1]
+    assert (row[kinds.CYLINDER_RADIUS], row[kinds.CYLINDER_HALF_LENGTH]) == (0.5, 4.0)
+    rot = rotation_from_quat((0.9, 0.1, -0.3, 0.2))
+    _, row = row_for_box((1, 2, 3), (0.1, 0.2, 0.3), rot)
+    assert list(row[kinds.BOX_CENTER : kinds.BOX_CENTER + 3]) == [1, 2, 3]
+    assert list(row[kinds.BOX_HALF : kinds.BOX_HALF + 3]) == [0.1, 0.2, 0.3]
+    np.testing.assert_allclose(
+        row[kinds.BOX_ROTATION : kinds.BOX_ROTATION + 9].reshape(3, 3), rot, atol=1e-15
+    )
+    _, row = row_for_halfspace((7, 8, 9), (3, 0, 4))
+    assert list(row[kinds.HALFSPACE_POINT : kinds.HALFSPACE_POINT + 3]) == [7, 8, 9]
+    np.testing.assert_allclose(
+        row[kinds.HALFSPACE_NORMAL : kinds.HALFSPACE_NORMAL + 3], (0.6, 0, 0.8)
+    )
+    _, row = row_for_capsule((1, 2, 3), (4, 5, 6), 0.25)
+    assert list(row[kinds.CAPSULE_A : kinds.CAPSULE_A + 3]) == [1, 2, 3]
+    assert list(row[kinds.CAPSULE_B : kinds.CAPSULE_B + 3]) == [4, 5, 6]
+    assert row[kinds.CAPSULE_RADIUS] == 0.25
 
 
 def test_near_rotation_is_projected_onto_a_rotation():
