@@ -620,6 +620,13 @@ def test_several_problems_are_counted():
         generate("concave_trap", 0, width_m=-1.0, depth_m="deep", thickness_m=math.nan)
     assert info.value.key == "width_m"
     assert info.value.problem.endswith("(and 2 more problems)")
+    # a list of the wrong shape is one problem, however many of its items are missing
+    with pytest.raises(InputError) as info:
+        generate("random_spheres", 0, region_m=[])
+    assert info.value.problem == "expected [[xmin, xmax], [ymin, ymax], [zmin, zmax]] (m), got []"
+    with pytest.raises(InputError) as info:
+        generate("random_spheres", 0, region_m=[], count=-1)
+    assert info.value.key == "count" and info.value.problem.endswith("(and 1 more problem)")
 
 
 def test_a_long_bad_value_is_shortened_in_the_message():

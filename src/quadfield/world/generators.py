@@ -134,7 +134,7 @@ def _nonempty(pair: tuple[float, float]) -> tuple[float, float]:
 
 
 def _random_is_none(value: Any) -> Any:
-    return None if value == "random" else value
+    return None if isinstance(value, str) and value == "random" else value
 
 
 RadiusRange = Annotated[tuple[Positive, Positive], AfterValidator(_ordered)]
@@ -391,7 +391,7 @@ def _input_error(
     generator: str, model: type[GeneratorParams], given: dict[str, Any], exc: ValidationError
 ) -> InputError:
     """The first problem of ``exc`` as one InputError naming the generator and the key
-    (``region_m[1]`` for an item of a list)."""
+    (``region_m[1]`` for an item of a list), counting the other parameters with problems."""
     errors = exc.errors(include_url=False)
     err = errors[0]
     loc = err["loc"]
@@ -401,6 +401,8 @@ def _input_error(
     field = model.model_fields.get(top)
     extra = field.json_schema_extra if field is not None else None
     shape = extra.get("shape", "") if isinstance(extra, dict) else ""
+    # the other parameters with a problem (a list of the wrong shape is one problem)
+    others = {str(e["loc"][0]) for e in errors[1:] if e["loc"]} - {top}
     if err["type"] == "extra_forbidden":
         problem = f"unknown parameter; {generator} takes: {', '.join(model.model_fields)}"
     elif err["type"] == "cross":
@@ -412,8 +414,8 @@ def _input_error(
         problem = f"expected {shape}{f' ({unit})' if unit else ''}, got {_short(given[top])}"
     else:
         problem = f"{err['msg']} (got {_short(err.get('input'))})"
-    if len(errors) > 1:
-        problem += f" (and {len(errors) - 1} more problem{'s' if len(errors) > 2 else ''})"
+    if others:
+        problem += f" (and {len(others)} more problem{'s' if len(others) > 1 else ''})"
     return InputError(_where(generator), key, problem)
 
 
