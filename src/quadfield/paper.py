@@ -123,11 +123,12 @@ def _three_d_figure(pair: dict[int, list[Result]], title: str) -> Any:
     from quadfield.viz.figures import new_figure
     from quadfield.viz.view3d import draw_3d, legend_3d
 
-    fig = new_figure(16.5, 5.6)
-    fig.subplots_adjust(left=0.0, right=0.99, bottom=0.0, top=0.9, wspace=0.02)
+    fig = new_figure(18.0, 6.0)
+    fig.subplots_adjust(left=0.01, right=0.97, bottom=0.02, top=0.9, wspace=0.12)
     for sim in (1, 2, 3):
         ax = fig.add_subplot(1, 3, sim, projection="3d", computed_zorder=False)
         notes = draw_3d(ax, pair[sim])
+        ax.set_box_aspect(ax.get_box_aspect(), zoom=0.92)  # room for the z labels between
         ax.set_title(f"Sim {sim}" + (f" ({'; '.join(notes)})" if notes else ""), fontsize=9)
         if sim == 1:
             legend_3d(ax)

@@ -70,7 +70,7 @@ def test_a_failure_in_the_worker_is_raised(result, tmp_path):
         worker.finish()
 
 
-def test_figures_are_shared_by_panels_and_all_drawn_once(result):
+def test_figures_are_shared_by_cost_and_all_drawn_once(result):
     from quadfield.viz.figures import run_figures, share_figures
 
     figures = run_figures(result)

@@ -90,7 +90,7 @@ def _leave(signum: int, frame: Any) -> None:
 
 def _serve(conn: Connection, other_end: Connection) -> None:
     """Worker: import the figures, wait for one (result, folder, view_3d), draw with a second
-    drawer forked for about half of the panels, answer with the paths in ``run_figures``
+    drawer forked for about half of the drawing, answer with the paths in ``run_figures``
     order."""
     other_end.close()  # the main process's end: when it goes, ``recv`` sees the end of file
     signal.signal(signal.SIGTERM, _leave)

@@ -440,20 +440,21 @@ VIEW_3D_FIGURE = "view_3d.png"
 def run_figures(
     result: Result, *, view_3d: bool = False
 ) -> list[tuple[str, Callable[[Result], Figure], int]]:
-    """The figures of one run as (file name, plotting function, panels) in the order written:
+    """The figures of one run as (file name, plotting function, cost) in the order written:
     xy, xz/yz and outputs; with laser scans also scans, scan_polar and clearance; with
-    ``view_3d`` the 3D view last. ``panels`` (the number of axes, a 3D view counts 3)
-    measures the drawing cost, for sharing the figures between drawers."""
+    ``view_3d`` the 3D view last. ``cost`` is a figure's drawing and encoding time in units of
+    about 25 ms (measured on a 2-core machine, CPU time of each), for sharing the figures
+    between drawers."""
     figures: list[tuple[str, Callable[[Result], Figure], int]] = [
-        ("xy.png", plot_xy, 1),
-        ("xz_yz.png", plot_xz_yz, 2),
-        ("outputs.png", plot_outputs, 5),
+        ("xy.png", plot_xy, 4),
+        ("xz_yz.png", plot_xz_yz, 6),
+        ("outputs.png", plot_outputs, 6),
     ]
     if result.scans is not None and len(result.scans.t):
         figures += [
-            ("scans.png", plot_scans_xy, 1),
-            ("scan_polar.png", plot_scan_polar, 1),
-            ("clearance.png", plot_clearance, 1),
+            ("scans.png", plot_scans_xy, 6),
+            ("scan_polar.png", plot_scan_polar, 3),
+            ("clearance.png", plot_clearance, 3),
         ]
     if view_3d:
         from quadfield.viz.view3d import plot_3d
@@ -464,7 +465,7 @@ def run_figures(
 
 def share_figures(result: Result, drawers: int, *, view_3d: bool = False) -> list[list[int]]:
     """Indices into ``run_figures(result, view_3d=...)`` for each of ``drawers`` processes,
-    balanced by panels (each figure to the least loaded drawer, largest first)."""
+    balanced by cost (each figure to the least loaded drawer, largest first)."""
     figures = run_figures(result, view_3d=view_3d)
     shares: list[list[int]] = [[] for _ in range(drawers)]
     loads = [0] * drawers
