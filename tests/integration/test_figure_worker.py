@@ -228,6 +228,50 @@ def test_a_failing_worker_stops_its_drawer(result, tmp_path, monkeypatch):
         worker.close()
 
 
+class HalfWritten(Drawers):
+    """Like ``Drawers``, but a held share is held half way through writing its first figure
+    with ``figures.save``: its temporary file exists when the drawer is stopped."""
+
+    def __call__(self, result, out, indices=None, *, view_3d=False):
+        from quadfield.viz import figures
+
+        if indices is not None and self.failing & set(indices):
+            return super().__call__(result, out, indices, view_3d=view_3d)
+        name = figures.run_figures(result)[indices[0]][0]
+        fig = figures.new_figure(2.0, 2.0)
+
+        def held(target, **options):
+            target.write(b"\x89PNG half")
+            target.flush()
+            (self.marks / str(os.getpid())).write_text("")
+            _within(60.0, (self.marks.parent / "release").exists)
+
+        fig.savefig = held
+        figures.save(fig, Path(out) / name)
+        return []
+
+
+def test_a_drawer_stopped_while_writing_leaves_no_temporary_file(result, tmp_path, monkeypatch):
+    from quadfield.viz import figures
+
+    mine, _ = figures.share_figures(result, 2)
+    out = tmp_path / "out"
+    drawers = HalfWritten(tmp_path / "started", set(mine))
+    monkeypatch.setattr(figures, "draw_run_figures", drawers)
+    worker = background.FigureWorker()
+    if worker._proc is None:
+        pytest.skip("no forked worker here")
+    try:
+        worker.start_drawing(result, out)
+        with pytest.raises(RuntimeError, match="cannot be drawn"):
+            worker.finish()
+    finally:
+        drawers.release()
+        worker.close()
+    assert len(drawers.started()) == 2  # the drawer was half way through its figure
+    assert sorted(p.name for p in out.iterdir()) == []
+
+
 def test_close_while_drawing_stops_worker_and_drawer(result, tmp_path, monkeypatch):
     from quadfield.viz import figures
 

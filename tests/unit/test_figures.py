@@ -220,6 +220,22 @@ def test_a_save_that_fails_half_written_leaves_no_temporary_file(sim1_pair, tmp_
     assert list(tmp_path.iterdir()) == []
 
 
+def test_leftover_temporaries_finds_the_files_save_writes(sim1_pair, tmp_path):
+    seen = []
+    fig = figures.plot_xy(sim1_pair)
+
+    def spy(target, **options):  # while writing: the folder holds only the temporary file
+        seen.extend(tmp_path.iterdir())
+        assert figures.leftover_temporaries(tmp_path, ["xy.png"]) == seen
+        assert figures.leftover_temporaries(tmp_path, ["outputs.png"]) == []
+        raise OSError("stop here")
+
+    fig.savefig = spy
+    with pytest.raises(OSError, match="stop here"):
+        figures.save(fig, tmp_path / "xy.png")
+    assert len(seen) == 1 and figures.leftover_temporaries(tmp_path, ["xy.png"]) == []
+
+
 def test_a_save_that_cannot_rename_leaves_no_temporary_file(sim1_pair, tmp_path):
     (tmp_path / "xy.png").mkdir()  # a folder where the figure must go
     with pytest.raises(OSError):

@@ -17,6 +17,8 @@ import multiprocessing as mp
 import os
 import signal
 import sys
+import time
+from collections.abc import Sequence
 from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -74,14 +76,38 @@ def _collect(pid: int, read_end: int) -> list[Path] | None:
     return [Path(p) for p in answer["ok"]]
 
 
-def _stop_drawer(pid: int, read_end: int) -> None:
-    """Kill a drawer whose answer is no longer wanted and reap it."""
+STOP_GRACE_S = 2.0
+"""How long (s) a drawer that was asked to stop may take to remove its temporary file and go
+before it is killed."""
+
+
+def _stop_drawer(
+    pid: int, read_end: int, out: Path | None = None, names: Sequence[str] = ()
+) -> None:
+    """Stop a drawer whose answer is no longer wanted and reap it: SIGTERM first (it leaves
+    through ``_leave``, so ``figures.save`` removes the temporary file it is writing), SIGKILL
+    after ``STOP_GRACE_S``; then remove what a killed drawer may have left of the figures
+    ``names`` in ``out``."""
     with contextlib.suppress(OSError):
-        os.kill(pid, signal.SIGKILL)
-    with contextlib.suppress(OSError):
-        os.waitpid(pid, 0)
+        os.kill(pid, signal.SIGTERM)
+    deadline = time.monotonic() + STOP_GRACE_S
+    try:
+        while os.waitpid(pid, os.WNOHANG) == (0, 0):
+            if time.monotonic() > deadline:
+                os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+                break
+            time.sleep(0.005)
+    except OSError:  # already reaped, or never there
+        pass
     with contextlib.suppress(OSError):
         os.close(read_end)
+    if out is not None and names:
+        from quadfield.viz.figures import leftover_temporaries
+
+        for path in leftover_temporaries(out, names):
+            with contextlib.suppress(OSError):
+                path.unlink()
 
 
 def _leave(signum: int, frame: Any) -> None:
@@ -94,7 +120,7 @@ def _serve(conn: Connection, other_end: Connection) -> None:
     order."""
     other_end.close()  # the main process's end: when it goes, ``recv`` sees the end of file
     signal.signal(signal.SIGTERM, _leave)
-    from quadfield.viz.figures import draw_run_figures, share_figures
+    from quadfield.viz.figures import draw_run_figures, run_figures, share_figures
 
     try:
         job = conn.recv()
@@ -124,7 +150,8 @@ def _serve(conn: Connection, other_end: Connection) -> None:
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
     finally:
         if drawer is not None:  # this worker failed or was stopped before collecting it
-            _stop_drawer(*drawer)
+            names = [run_figures(result, view_3d=view_3d)[i][0] for i in theirs]
+            _stop_drawer(*drawer, Path(out), names)
 
 
 def _usable_cores() -> int:

@@ -67,6 +67,13 @@ def save(fig: Figure, path: str | Path, dpi: int = 110) -> Path:
     return atomic_write(path, lambda f: fig.savefig(f, format=fmt, dpi=dpi, **options), binary=True)
 
 
+def leftover_temporaries(folder: str | Path, names: Sequence[str]) -> list[Path]:
+    """The temporary files that ``save`` (through ``atomic_write``: ``.<name>.<random>.tmp``)
+    may have left in ``folder`` for the figures ``names`` when its process was killed while
+    writing (no unit: paths)."""
+    return [p for name in names for p in Path(folder).glob(f".{name}.*.tmp")]
+
+
 def _as_list(results: Result | Sequence[Result]) -> list[Result]:
     return [results] if isinstance(results, Result) else list(results)
 
