@@ -119,7 +119,7 @@ def write_figures(runs: PaperRuns, out: Path) -> list[Path]:
 
 def _three_d_figure(pair: dict[int, list[Result]], title: str) -> Any:
     """Sim 1, 2 and 3 side by side in 3D (paths and obstacles where they are, at equal scale
-    on x, y, z; the plane figures project the obstacles)."""
+    on x, y, z; the plane figures project the obstacles), besides the figures of design §5.7."""
     from quadfield.viz.figures import new_figure
     from quadfield.viz.view3d import draw_3d, legend_3d
 

@@ -41,7 +41,8 @@ MIN_SPAN = {"m": 0.05, "rad": 0.005}
 signal that varies less than this (numerical noise, 1e-12 m) is drawn flat in the middle."""
 ZOOM_RATIO = 4.0
 """A plane figure adds panels zoomed on the obstacle region when the path's extent (m) is more
-than this many times the region's (start, goal and every bounded influence region)."""
+than this many times the region's (start, goal and every bounded influence region), as in the
+violent Sim 3 run with the `figures` gains (design §5.1), which flies hundreds of metres."""
 SCAN_COLOURS = ("tab:purple", "tab:brown", "tab:pink", "tab:cyan", "tab:olive", "0.35")
 """One colour per drawn laser scan, none of them a path, start or goal colour."""
 AXIS_NAMES = "xyz"

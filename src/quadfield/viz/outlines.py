@@ -51,7 +51,8 @@ def _perpendicular_pair(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def vector_at(row: np.ndarray, offset: int) -> np.ndarray:
     """The (3,) vector field of an obstacle ``row`` that starts at column ``offset`` (one of
-    the ``quadfield.world.kinds`` offsets; m for points, unit for directions)."""
+    the ``quadfield.world.kinds`` offsets, row layouts of design §9.1; m for points, unit for
+    directions)."""
     return row[offset : offset + 3]
 
 

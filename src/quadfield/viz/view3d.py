@@ -158,10 +158,10 @@ def obstacle_surfaces(
         centre, radius = vector_at(row, SPHERE_CENTER), row[SPHERE_RADIUS]
         u = np.linspace(0.0, 2.0 * math.pi, AROUND + 1)
         v = np.linspace(0.0, math.pi, AROUND // 2 + 1)
+        sin_v, cos_v = np.sin(v)[:, None], np.cos(v)[:, None]
         unit = np.stack(
-            [np.outer(np.sin(v), np.cos(u)), np.outer(np.sin(v), np.sin(u)), np.outer(np.cos(v), np.ones_like(u))],
-            axis=-1,
-        )  # fmt: skip
+            np.broadcast_arrays(sin_v * np.cos(u), sin_v * np.sin(u), cos_v), axis=-1
+        )  # (len(v), len(u), 3) unit vectors
         return [Surface(grid=_grid(centre + radius * unit))]
     if kind == CYLINDER:
         centre, axis = vector_at(row, CYLINDER_CENTER), vector_at(row, CYLINDER_AXIS)
