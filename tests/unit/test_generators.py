@@ -787,7 +787,7 @@ def test_unknown_generator_and_bad_seed():
         st.sampled_from(["random", "sphere", "1.0", ""]),
     ),
 )
-def test_any_parameter_gives_a_world_or_one_input_error(name, key, value):
+def test_any_parameter_gives_a_world_or_a_value_error(name, key, value):
     try:
         world = generate(name, 1, **{key: value})
     except InputError as exc:
