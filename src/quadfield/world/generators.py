@@ -1,4 +1,4 @@
-"""Seeded world generators: obstacle fields with a collision-free start and goal.
+"""Seeded world generators: obstacle fields with a collision-free start and goal (design §14).
 
 Every generator returns a :class:`World`: obstacle dicts in the scenario format (SI units: m,
 rad), a start and a goal (m) and the parameters that made it. The same seed gives the same
