@@ -8,26 +8,18 @@ loop, for a plant that steps outside the compiled code.
 
 from __future__ import annotations
 
+import functools
+from types import SimpleNamespace
 from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
+from numba.extending import overload
 
 from quadfield.control.feedback_linearization import FL_OK
 from quadfield.model import state as S
 from quadfield.sim.integrators import register_derivative
-from quadfield.sim.stages import (
-    allocate,
-    control,
-    controller_derivative,
-    filter_command,
-    model_view,
-    observe,
-    plan,
-    plant_derivative,
-    sense,
-    thrust,
-)
+from quadfield.sim.stages import KERNELS
 
 
 class LoopConfig(NamedTuple):
@@ -151,57 +143,103 @@ class ClosedLoop(NamedTuple):
     """Its work arrays."""
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+STAGE_FIELDS = ("sensor", "planner", "filter", "controller", "allocation", "plant")
+"""The stage fields of ``RunSpec``, in block-diagram order."""
+
+
+def stage_classes(spec: RunSpec) -> tuple[type, ...]:
+    """The record class of each stage of ``spec`` (``STAGE_FIELDS`` order)."""
+    return tuple(type(getattr(spec, name)) for name in STAGE_FIELDS)
+
+
+def _stage_classes_of_type(spec_type: Any) -> tuple[type, ...]:
+    index = {name: i for i, name in enumerate(RunSpec._fields)}
+    return tuple(spec_type.types[index[name]].instance_class for name in STAGE_FIELDS)
+
+
+@functools.cache
+def assemble(classes: tuple[type, ...]) -> SimpleNamespace:
+    """The closed loop of one combination of stage records, assembled once from their kernels
+    (``stages.KERNELS``): ``commanded_inputs`` and ``derivative`` (see below). Compiled code
+    inlines the kernels; the combination is fixed at compile time."""
+    sensor, planner, filt, ctrl, alloc, plant = (KERNELS[c] for c in classes)
+    linearized = plant.linearized
+    observe, model_view, plant_derivative = plant.observe, plant.model_view, plant.derivative
+    thrust, sense, plan, filter_command = plant.thrust, sensor.sense, planner.plan, filt.filter
+    control, controller_derivative = ctrl.control, ctrl.state_derivative
+    allocate = alloc.allocate
+
+    def commanded_inputs(spec, t, xs, scr, want):
+        outs, xm = scr.outs, scr.xm
+        tr = observe(spec.plant, xs, outs)
+        if want:
+            model_view(spec.plant, xs, xm)
+        rho, rho_s, gx, gy, gz = sense(spec.sensor, t, outs, spec, scr, want)
+        v1, v2, v3, v4 = plan(spec.planner, t, outs, rho_s, gx, gy, gz, spec, scr)
+        v1, v2, v3, v4 = filter_command(spec.filter, t, outs, v1, v2, v3, v4, spec)
+        st, guard, Ut1, U2, U3, U4 = control(
+            spec.controller, linearized, xs, xm, tr, v1, v2, v3, v4, want
+        )
+        return st, guard, rho, rho_s, tr, v1, v2, v3, v4, Ut1, U2, U3, U4
+
+    inputs = njit(error_model="numpy", inline="always")(commanded_inputs)
+
+    def derivative(system, t, x, out, first):
+        spec, scr, xs = system.spec, system.scr, x
+        st, guard, rho, rho_s, tr, v1, v2, v3, v4, Ut1, U2, U3, U4 = inputs(
+            spec, t, xs, scr, first
+        )
+        rep = scr.report
+        if st != FL_OK:
+            for i in range(S.N_EXTENDED):
+                out[i] = 0.0
+            U1a, U2a, U3a, U4a = 0.0, 0.0, 0.0, 0.0
+            if rep[R_FAIL_STATUS] == 0.0:
+                rep[R_FAIL_STATUS] = st
+                rep[R_FAIL_VALUE] = guard
+        else:
+            U1 = thrust(spec.plant, xs, scr.xm)
+            U1a, U2a, U3a, U4a = allocate(spec.allocation, U1, U2, U3, U4)
+            plant_derivative(spec.plant, xs, tr, v1, v2, v3, v4, U1a, U2a, U3a, U4a, out)
+            controller_derivative(spec.controller, linearized, xs, Ut1, out)
+        if first:
+            rep[R_RHO] = rho
+            rep[R_RHO_EST] = rho_s
+            rep[R_UT1] = Ut1
+            rep[R_U1] = U1a
+            rep[R_U2] = U2a
+            rep[R_U3] = U3a
+            rep[R_U4] = U4a
+        return st
+
+    return SimpleNamespace(commanded_inputs=commanded_inputs, derivative=derivative)
+
+
 def commanded_inputs(spec, t, xs, scr, want) -> tuple:
     """sense -> plan -> filter -> control for the state ``xs`` (14,) at ``t`` (s): (FL status,
-    guard value, rho (m), rho as sensed (m), the attitude's trigonometry, v1..v4, U1~ (N/s^2),
-    U2, U3, U4 (N)). ``scr.outs`` receives the outputs; with ``want`` ``scr.xm`` the model
-    view."""
-    outs, xm = scr.outs, scr.xm
-    tr = observe(spec.plant, xs, outs)
-    if want:
-        model_view(spec.plant, xs, xm)
-    rho, rho_s, gx, gy, gz = sense(spec.sensor, t, outs, spec, scr, want)
-    v1, v2, v3, v4 = plan(spec.planner, t, outs, rho_s, gx, gy, gz, spec, scr)
-    v1, v2, v3, v4 = filter_command(spec.filter, t, outs, v1, v2, v3, v4, spec)
-    st, guard, Ut1, U2, U3, U4 = control(
-        spec.controller, spec.plant, xs, xm, tr, v1, v2, v3, v4, want
-    )
-    return st, guard, rho, rho_s, tr, v1, v2, v3, v4, Ut1, U2, U3, U4
+    guard value, rho (m), rho as sensed (m), the attitude's trigonometry, v1..v4 (m/s^4,
+    rad/s^2), U1~ (N/s^2), U2, U3, U4 (N)). ``scr.outs`` receives the outputs; with ``want``
+    ``scr.xm`` the model view."""
+    return assemble(stage_classes(spec)).commanded_inputs(spec, t, xs, scr, want)
+
+
+@overload(commanded_inputs, inline="always")
+def _commanded_inputs_compiled(spec, t, xs, scr, want):  # type: ignore[no-untyped-def]
+    return assemble(_stage_classes_of_type(spec)).commanded_inputs
 
 
 def closed_loop_derivative(system, t, x, out, first) -> int:
     """d/dt of the closed loop's 14 states (plant, then controller) into ``out``; returns the
-    FL status. On the step's ``first`` stage the values to record go to ``scr.report``."""
-    spec, scr, xs = system.spec, system.scr, x
-    st, guard, rho, rho_s, tr, v1, v2, v3, v4, Ut1, U2, U3, U4 = commanded_inputs(
-        spec, t, xs, scr, first
-    )
-    rep = scr.report
-    if st != FL_OK:
-        for i in range(S.N_EXTENDED):
-            out[i] = 0.0
-        U1a, U2a, U3a, U4a = 0.0, 0.0, 0.0, 0.0
-        if rep[R_FAIL_STATUS] == 0.0:
-            rep[R_FAIL_STATUS] = st
-            rep[R_FAIL_VALUE] = guard
-    else:
-        U1 = thrust(spec.plant, xs, scr.xm)
-        U1a, U2a, U3a, U4a = allocate(spec.allocation, U1, U2, U3, U4)
-        plant_derivative(spec.plant, xs, tr, v1, v2, v3, v4, U1a, U2a, U3a, U4a, out)
-        controller_derivative(spec.controller, spec.plant, xs, Ut1, out)
-    if first:
-        rep[R_RHO] = rho
-        rep[R_RHO_EST] = rho_s
-        rep[R_UT1] = Ut1
-        rep[R_U1] = U1a
-        rep[R_U2] = U2a
-        rep[R_U3] = U3a
-        rep[R_U4] = U4a
-    return st
+    FL status. On the step's ``first`` stage the values to record go to ``scr.report``; the
+    first failing stage leaves its status and guard value there."""
+    return assemble(stage_classes(system.spec)).derivative(system, t, x, out, first)
 
 
-register_derivative(ClosedLoop, closed_loop_derivative)
+def _closed_loop_derivative_of_type(system_type: Any) -> Any:
+    return assemble(_stage_classes_of_type(system_type.types[0])).derivative
+
+
+register_derivative(ClosedLoop, closed_loop_derivative, _closed_loop_derivative_of_type)
 
 
 @njit(cache=True, error_model="numpy")

@@ -19,12 +19,17 @@ from numba.extending import overload
 
 DERIVATIVES: dict[type, Any] = {}
 """System record type -> ``f(system, t, x, out, first) -> status`` writing dx/dt into out."""
+COMPILED_DERIVATIVES: dict[type, Any] = {}
+"""System record type -> a function of the system's numba type giving the derivative to
+compile for it (by default the registered one)."""
 
 
-def register_derivative(system_type: type, function: Any) -> None:
+def register_derivative(system_type: type, function: Any, of_type: Any = None) -> None:
     """Make ``function(system, t (s), x (n,), out (n,), first) -> status (int)`` the derivative
-    of systems of type ``system_type``; ``first`` is True at a step's first stage."""
+    of systems of type ``system_type``; ``first`` is True at a step's first stage.
+    ``of_type(numba type) -> function``, when given, picks the function compiled code uses."""
     DERIVATIVES[system_type] = function
+    COMPILED_DERIVATIVES[system_type] = of_type or (lambda _: function)
 
 
 class Rk4Work(NamedTuple):
@@ -54,7 +59,7 @@ def _derivative_compiled(system, t, x, out, first):  # type: ignore[no-untyped-d
     cls = getattr(system, "instance_class", None)
     if not isinstance(system, types.BaseNamedTuple) or cls not in DERIVATIVES:
         raise errors.TypingError(f"no derivative registered for {system}")
-    return DERIVATIVES[cls]
+    return COMPILED_DERIVATIVES[cls](system)
 
 
 @njit(cache=True, error_model="numpy", inline="always")

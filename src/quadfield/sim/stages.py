@@ -54,7 +54,7 @@ from quadfield.sensors.laser import LaserParams, nearest_return, scan
 from quadfield.world.shapes import nearest
 
 _kernel = njit(cache=True, error_model="numpy", inline="always")
-"""How stage kernels are compiled: inlined into the loop that calls them."""
+"""How stage kernels are compiled: inlined (before typing) into the loop that calls them."""
 
 # ---------------------------------------------------------------------------------------------
 # the records
@@ -264,8 +264,8 @@ def _filter_none(filt, t, outs, v1, v2, v3, v4, spec) -> tuple:
 
 
 @_kernel
-def _control_fl(ctrl, plant, xs, xm, tr, v1, v2, v3, v4, want) -> tuple:
-    if is_linearized(plant):  # the chain: the plant integrates v; the inputs are only shown
+def _control_fl(ctrl, linearized, xs, xm, tr, v1, v2, v3, v4, want) -> tuple:
+    if linearized:  # the chain: the plant integrates v; the inputs are only shown
         if not want:
             return FL_OK, 0.0, 0.0, 0.0, 0.0, 0.0
         trm = attitude_trig(xm[S.PHI], xm[S.THETA], xm[S.PSI])
@@ -280,8 +280,8 @@ def _control_fl(ctrl, plant, xs, xm, tr, v1, v2, v3, v4, want) -> tuple:
 
 
 @_kernel
-def _fl_state_derivative(ctrl, plant, xs, Ut1, out) -> None:
-    if not is_linearized(plant):  # the dynamic extension: U1' = eta, eta' = U1~ (eq. 15)
+def _fl_state_derivative(ctrl, linearized, xs, Ut1, out) -> None:
+    if not linearized:  # the dynamic extension: U1' = eta, eta' = U1~ (eq. 15)
         out[S.U1] = xs[S.ETA]
         out[S.ETA] = Ut1
 
@@ -411,16 +411,6 @@ def _kernels(**kernels: Any) -> SimpleNamespace:
     return SimpleNamespace(**kernels)
 
 
-@_kernel
-def _yes(plant) -> bool:
-    return True
-
-
-@_kernel
-def _no(plant) -> bool:
-    return False
-
-
 KERNELS: dict[type, SimpleNamespace] = {
     ExactSensor: _kernels(sample=_sample_none, sense=_sense_exact),
     LaserSensor: _kernels(sample=_sample_laser, sense=_sense_laser),
@@ -431,14 +421,14 @@ KERNELS: dict[type, SimpleNamespace] = {
     Allocation: _kernels(allocate=_allocate_plain, forces=_forces_plain),
     RotorClamp: _kernels(allocate=_allocate_clamp, forces=_forces_clamp),
     ModelPlant: _kernels(
-        linearized=_no,
+        linearized=False,
         observe=_observe_model,
         model_view=_model_view_model,
         thrust=_thrust_model,
         derivative=_derivative_model,
     ),
     ChainPlant: _kernels(
-        linearized=_yes,
+        linearized=True,
         observe=_observe_chain,
         model_view=_model_view_chain,
         thrust=_thrust_chain,
@@ -490,7 +480,9 @@ def _slot(name: str, kernel: str, params: str, doc: str) -> Any:
 
 
 # ---------------------------------------------------------------------------------------------
-# the slots (what the loop calls); each resolves its kernel from the record's type
+# the slots the driver calls between the loop's evaluations (the loop itself is assembled
+# from the kernels directly, see ``sim.closed_loop``); each resolves its kernel from the
+# record's type
 
 sample = _slot(
     "sample",
@@ -499,82 +491,15 @@ sample = _slot(
     """Sensor work at the start of step ``k`` from the state ``x`` (14,) (a laser scan when one
     is due); returns the number of scans logged into ``out.scan_log`` (0 or 1).""",
 )
-sense = _slot(
-    "sense",
-    "sense",
-    "sensor, t, outs, spec, scr, want",
-    """The sensed clearance: (rho (m, true; NaN where not needed), rho as sensed (m), unit
-    gradient gx, gy, gz) at the position in ``outs`` at time ``t`` (s).""",
-)
-plan = _slot(
-    "plan",
-    "plan",
-    "planner, t, outs, rho, gx, gy, gz, spec, scr",
-    """The command (v1, v2, v3 (m/s^4), v4 (rad/s^2)) from the outputs and the sensed
-    clearance rho (m) with its unit gradient.""",
-)
-filter_command = _slot(
-    "filter_command",
-    "filter",
-    "filt, t, outs, v1, v2, v3, v4, spec",
-    """The command (m/s^4, rad/s^2) after the filter slot (a safety filter's place).""",
-)
-control = _slot(
-    "control",
-    "control",
-    "ctrl, plant, xs, xm, tr, v1, v2, v3, v4, want",
-    """The controller: (status FL_*, the guard's value when singular, U1~ (N/s^2), U2, U3,
-    U4 (N)) for the command v (m/s^4, rad/s^2) on ``plant``.""",
-)
-controller_derivative = _slot(
-    "controller_derivative",
-    "state_derivative",
-    "ctrl, plant, xs, Ut1, out",
-    """d/dt of the controller's own states into ``out`` (the dynamic extension, N/s and
-    N/s^2, on the model plant) for U1~ (N/s^2).""",
-)
-allocate = _slot(
-    "allocate",
-    "allocate",
-    "alloc, U1, U2, U3, U4",
-    """The inputs (U1..U4, N) the plant gets for the commanded inputs (N).""",
-)
 rotor_forces = _slot(
     "rotor_forces",
     "forces",
     "alloc, U1, U2, U3, U4",
     """The rotor forces F1..F4 (N) of the applied inputs (N).""",
 )
-observe = _slot(
-    "observe",
-    "observe",
-    "plant, xs, outs",
-    """The outputs and their derivatives into ``outs`` (4, 4) from the state ``xs`` (14,);
-    returns the attitude's trigonometry (model plant).""",
-)
 model_view = _slot(
     "model_view",
     "model_view",
     "plant, xs, xm",
     """The model's 14 signals (``model.state`` layout, SI) of the state ``xs`` into ``xm``.""",
-)
-thrust = _slot(
-    "thrust",
-    "thrust",
-    "plant, xs, xm",
-    """The commanded thrust U1 (N): the controller's state (model) or the flatness view.""",
-)
-plant_derivative = _slot(
-    "plant_derivative",
-    "derivative",
-    "plant, xs, tr, v1, v2, v3, v4, U1, U2, U3, U4, out",
-    """d/dt of the plant's states into ``out``, from the command v (chain) or the applied
-    inputs U (N, model).""",
-)
-is_linearized = _slot(
-    "is_linearized",
-    "linearized",
-    "plant",
-    """Whether ``plant`` is the linearized chain (it integrates the command itself); a
-    compile-time constant in compiled code.""",
 )
