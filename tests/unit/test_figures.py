@@ -149,6 +149,22 @@ def test_projected_obstacles_are_said_to_be(sim1_pair):
     assert figures.plot_xy(sphere).axes[0].get_title() == "obstacles projected along z"
 
 
+def test_plane_views_far_from_the_origin_label_plain_numbers():
+    far = simulate(
+        "report-sim1",
+        "start.position_m=[1000, 1000, 7]",
+        "goal.position_m=[1000.02, 1000.01, 7]",
+        "obstacles=[]",
+        "duration_s=2",
+    )
+    for fig in (figures.plot_xy(far), figures.plot_xz_yz(far)):
+        for ax in drawn(fig).axes:
+            for axis in (ax.xaxis, ax.yaxis):
+                assert axis.get_major_formatter().get_offset() == ""
+            labels = [t.get_text() for t in ax.get_xticklabels() if t.get_text()]
+            assert any(label.replace("−", "-").startswith("1000") for label in labels), labels
+
+
 def test_cut_outlines_keep_what_lies_inside():
     square = np.array([[-2.0, -2.0], [2.0, -2.0], [2.0, 2.0], [-2.0, 2.0]])
     cut = figures.clip_convex(square, np.array([0.0, -1.0]), np.array([5.0, 1.0]))

@@ -111,6 +111,11 @@ def keep_min_span(ax: Any, min_span: float) -> None:
     if len(data) and float(data.max() - data.min()) < min_span:
         middle = 0.5 * float(data.max() + data.min())
         ax.set_ylim(middle - 0.5 * min_span, middle + 0.5 * min_span)
+    _plain_ticks(ax)
+
+
+def _plain_ticks(ax: Any) -> None:
+    """Tick labels as plain numbers: no offset ("1e-13+7") on either axis."""
     for axis in (ax.xaxis, ax.yaxis):
         formatter = axis.get_major_formatter()
         if isinstance(formatter, ScalarFormatter):
@@ -300,6 +305,7 @@ def _plane(
     ax.set_xlabel(f"{AXIS_NAMES[i]} [m]")
     ax.set_ylabel(f"{AXIS_NAMES[j]} [m]")
     ax.grid(True, alpha=0.3)
+    _plain_ticks(ax)
     if limits is None:
         ax.set_aspect("equal", adjustable="datalim")
     else:  # widen the short side to the panel's shape, so that equal scale fills it
