@@ -38,9 +38,9 @@ import pytest
 
 import quadfield
 from quadfield.model.frames import attitude_trig
-from quadfield.sensors.laser import nearest_return, ray_directions_B, scan, seed_random
-from quadfield.sim.build import laser_arrays, stages
-from quadfield.sim.loop import FieldGuidance, LaserFieldGuidance, TrackingGuidance
+from quadfield.sensors.laser import nearest_return, ray_directions_B, scan
+from quadfield.sim.compile import compile_run, laser_sensor
+from quadfield.sim.stages import ExactSensor, FieldPlanner, LaserSensor, TrackingPlanner
 from quadfield.world.obstacles import distance_to, world_arrays
 
 REPORT_SIMS = ["report-sim1", "report-sim2", "report-sim3"]
@@ -572,12 +572,14 @@ def test_contact_mode_takes_close_returns_as_contact_not_as_a_collision(authors_
 def test_a_seed_reproduces_a_noisy_run_bit_for_bit():
     extra = [*AUTHORS, "duration_s=10", "laser.dropout_probability=0.1"]
     a = quadfield.simulate(load("report-sim1", [*extra, "laser.seed=3"]))
-    # disturb the random state in between: the run must not depend on it
-    seed_random(99)
+    # disturb numpy's global stream and draw from another generator in between: the run has
+    # its own generator and must not depend on either
+    np.random.seed(99)
     ranges = np.empty(3)
-    lp = laser_arrays(a.scenario)[1]
+    lp = laser_sensor(a.scenario)[0].params
     kinds, data = world_arrays(a.scenario.obstacles)
-    scan(0.0, 0.0, 7.0, attitude_trig(0.0, 0.0, 0.0), np.eye(3), kinds, data, lp, ranges)
+    other = np.random.default_rng(3)
+    scan(0.0, 0.0, 7.0, attitude_trig(0.0, 0.0, 0.0), np.eye(3), kinds, data, lp, other, ranges)
     b = quadfield.simulate(load("report-sim1", [*extra, "laser.seed=3"]))
     c = quadfield.simulate(load("report-sim1", [*extra, "laser.seed=4"]))
     assert np.array_equal(a.rows, b.rows)
@@ -618,20 +620,28 @@ def test_model_and_chain_agree_with_laser_sensing(fine_run):
 def test_laser_sensing_selects_the_laser_stage():
     exact = load("report-sim1")
     laser = load("report-sim1", [LASER])
-    assert isinstance(stages(exact, "model")[1], FieldGuidance)
-    assert isinstance(stages(laser, "model")[1], LaserFieldGuidance)
-    assert isinstance(stages(laser, "chain")[1], LaserFieldGuidance)
+    def stages(sc, plant):
+        spec = compile_run(sc, plant).spec
+        return spec.sensor, spec.planner
+
+    assert isinstance(stages(exact, "model")[0], ExactSensor)
+    assert isinstance(stages(exact, "model")[1], FieldPlanner)
+    assert isinstance(stages(laser, "model")[0], LaserSensor)
+    assert isinstance(stages(laser, "chain")[0], LaserSensor)
+    assert isinstance(stages(laser, "chain")[1], FieldPlanner)
     tracking = load(
         "report-sim1",
         ['guidance="tracking"', 'tracking={reference={type="hold", position_m=[0,0,7]}}'],
     )
-    assert isinstance(stages(tracking, "model")[1], TrackingGuidance)
+    assert isinstance(stages(tracking, "model")[1], TrackingPlanner)
+    assert isinstance(stages(tracking, "model")[0], ExactSensor)
     assert quadfield.simulate(load("report-sim1", ["duration_s=1"])).scans is None
 
 
 def test_laser_arrays_follow_the_scenario():
     sc = load("report-sim1", [*AUTHORS, "laser.rate_hz=40", "laser.keep_scans=30"])
-    dirs, lp, log = laser_arrays(sc)
+    sensor, _ = laser_sensor(sc)
+    dirs, lp, log = sensor.dirs_B, sensor.params, compile_run(sc).outputs.scan_log
     np.testing.assert_array_equal(dirs, ray_directions_B(45, 90, 2 * math.pi, math.pi))
     assert lp.scan_every == 25 and lp.dt_s == sc.dt_s and lp.seed == sc.laser.seed
     n = 60_000 // 25 + 1

@@ -25,7 +25,6 @@ from quadfield.sensors.laser import (
     nearest_return,
     ray_directions_B,
     scan,
-    seed_random,
 )
 from quadfield.world.shapes import (
     row_for_cylinder,
@@ -65,8 +64,10 @@ def rot(phi: float, theta: float, psi: float) -> np.ndarray:
     return Rz @ Ry @ Rx
 
 
-def do_scan(p, att, dirs, world, lp) -> np.ndarray:
+def do_scan(p, att, dirs, world, lp, rng=None) -> np.ndarray:
+    """One scan; noise and dropouts from ``rng`` (a fresh generator seeded 0 when None)."""
     kinds, data = world
+    rng = np.random.default_rng(0) if rng is None else rng
     ranges = np.full(dirs.shape[0], -1.0)
     scan(
         float(p[0]),
@@ -77,6 +78,7 @@ def do_scan(p, att, dirs, world, lp) -> np.ndarray:
         kinds,
         data,
         lp,
+        rng,
         ranges,
     )
     return ranges
@@ -316,8 +318,8 @@ WALL_3M = world_from_shapes([row_for_halfspace([3.0, 0, 0], [-1.0, 0, 0])])
 
 def test_range_noise_is_gaussian_with_the_set_deviation():
     sigma = 0.01
-    seed_random(11)
-    r = do_scan((0, 0, 0), (0, 0, 0), SAME_RAY, WALL_3M, params(noise_std_m=sigma))
+    rng = np.random.default_rng(11)
+    r = do_scan((0, 0, 0), (0, 0, 0), SAME_RAY, WALL_3M, params(noise_std_m=sigma), rng)
     assert np.all(np.isfinite(r))
     n = r.size
     assert abs(r.mean() - 3.0) < 4 * sigma / math.sqrt(n)
@@ -336,9 +338,9 @@ def test_no_return_beyond_max_range_is_judged_on_the_measured_range(excess_sigma
     sigma, max_range = 0.02, 5.0
     d = max_range + excess_sigmas * sigma
     world = world_from_shapes([row_for_halfspace([d, 0, 0], [-1.0, 0, 0])])
-    seed_random(3)
+    rng = np.random.default_rng(3)
     r = do_scan(
-        (0, 0, 0), (0, 0, 0), SAME_RAY, world, params(noise_std_m=sigma, max_range_m=max_range)
+        (0, 0, 0), (0, 0, 0), SAME_RAY, world, params(noise_std_m=sigma, max_range_m=max_range), rng
     )
     p = 0.5 * (1 + math.erf(-excess_sigmas / math.sqrt(2)))
     share = np.mean(np.isfinite(r))
@@ -348,8 +350,8 @@ def test_no_return_beyond_max_range_is_judged_on_the_measured_range(excess_sigma
 
 def test_noisy_ranges_never_go_negative():
     world = world_from_shapes([row_for_halfspace([0.002, 0, 0], [-1.0, 0, 0])])
-    seed_random(5)
-    r = do_scan((0, 0, 0), (0, 0, 0), SAME_RAY, world, params(noise_std_m=0.01))
+    rng = np.random.default_rng(5)
+    r = do_scan((0, 0, 0), (0, 0, 0), SAME_RAY, world, params(noise_std_m=0.01), rng)
     assert r.min() == 0.0
     # P(0.002 + N(0, 0.01) < 0) = Phi(-0.2)
     p = 0.5 * (1 + math.erf(-0.2 / math.sqrt(2)))
@@ -358,8 +360,8 @@ def test_noisy_ranges_never_go_negative():
 
 @pytest.mark.parametrize("p", [0.05, 0.25, 0.6])
 def test_dropout_fraction(p):
-    seed_random(17)
-    r = do_scan((0, 0, 0), (0, 0, 0), SAME_RAY, WALL_3M, params(dropout_probability=p))
+    rng = np.random.default_rng(17)
+    r = do_scan((0, 0, 0), (0, 0, 0), SAME_RAY, WALL_3M, params(dropout_probability=p), rng)
     share = np.mean(np.isinf(r))
     assert abs(share - p) < 4 * math.sqrt(p * (1 - p) / N_RAYS)
     np.testing.assert_array_equal(r[np.isfinite(r)], 3.0)  # no noise: the others are exact
@@ -367,9 +369,9 @@ def test_dropout_fraction(p):
 
 def test_dropouts_and_noise_together():
     sigma, p = 0.005, 0.3
-    seed_random(23)
+    rng = np.random.default_rng(23)
     r = do_scan(
-        (0, 0, 0), (0, 0, 0), SAME_RAY, WALL_3M, params(noise_std_m=sigma, dropout_probability=p)
+        (0, 0, 0), (0, 0, 0), SAME_RAY, WALL_3M, params(noise_std_m=sigma, dropout_probability=p), rng
     )
     fin = r[np.isfinite(r)]
     assert abs(1 - fin.size / N_RAYS - p) < 4 * math.sqrt(p * (1 - p) / N_RAYS)
@@ -387,8 +389,7 @@ def test_seeding_reproduces_a_noisy_scan_exactly_and_seeds_differ():
     dirs = SAME_RAY[:2000]
 
     def seeded(seed):
-        seed_random(seed)
-        return do_scan((0, 0, 0), (0, 0, 0), dirs, WALL_3M, lp)
+        return do_scan((0, 0, 0), (0, 0, 0), dirs, WALL_3M, lp, np.random.default_rng(seed))
 
     a, b = seeded(42), seeded(42)
     np.testing.assert_array_equal(a, b)
@@ -396,10 +397,14 @@ def test_seeding_reproduces_a_noisy_scan_exactly_and_seeds_differ():
     assert not np.array_equal(np.isinf(a), np.isinf(c))
     both = np.isfinite(a) & np.isfinite(c)
     assert np.all(a[both] != c[both])
-    # without reseeding the stream moves on: the next scan is a different draw
-    seed_random(42)
-    do_scan((0, 0, 0), (0, 0, 0), dirs, WALL_3M, lp)
-    assert not np.array_equal(do_scan((0, 0, 0), (0, 0, 0), dirs, WALL_3M, lp), a)
+    # one generator moves on: its next scan is a different draw
+    rng = np.random.default_rng(42)
+    first = do_scan((0, 0, 0), (0, 0, 0), dirs, WALL_3M, lp, rng)
+    np.testing.assert_array_equal(first, a)
+    assert not np.array_equal(do_scan((0, 0, 0), (0, 0, 0), dirs, WALL_3M, lp, rng), a)
+    # and numpy's global stream plays no part
+    np.random.seed(1)
+    np.testing.assert_array_equal(seeded(42), a)
 
 
 # ---------------------------------------------------------------------------------------------

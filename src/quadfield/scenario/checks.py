@@ -2,7 +2,7 @@
 
 ``check_scenario`` runs inside ``Scenario``'s own validation (a pydantic model validator), so
 ``Scenario.model_validate`` refuses everything ``load_scenario`` and the CLI refuse, with the
-same message. It raises ``ScenarioProblem`` naming the key; the converters here (vehicle,
+same message. It raises ``ScenarioCheckError`` naming the key; the converters here (vehicle,
 field gains, reference, obstacles) are the ones the run's compile step uses, so what
 validates is what runs.
 """
@@ -17,8 +17,8 @@ from quadfield.control import references as refs
 from quadfield.control.linear import coefficients_from_poles, is_hurwitz
 from quadfield.errors import InputError
 from quadfield.navigation.potential import FieldGains, closed_loop_polynomials
-from quadfield.vehicles.params import VehicleParams, check_params, load_preset
 from quadfield.scenario.schema import steps_ratio
+from quadfield.vehicles.params import VehicleParams, check_params, load_preset
 from quadfield.world.obstacles import describe, distance_to, world_arrays
 
 if TYPE_CHECKING:
@@ -38,7 +38,7 @@ MAX_RAYS = 1_000_000
 """Most rays in one scan."""
 
 
-class ScenarioProblem(ValueError):
+class ScenarioCheckError(ValueError):
     """A scenario that cannot run: ``key`` (dotted, or None) and ``problem`` (one line)."""
 
     def __init__(self, key: str | None, problem: str) -> None:
@@ -53,7 +53,7 @@ class ScenarioProblem(ValueError):
 
 def vehicle_params(scenario: Scenario) -> VehicleParams:
     """The scenario's vehicle: its preset with the scenario's overrides applied, checked.
-    Raises ScenarioProblem naming ``vehicle.preset`` or the overridden key."""
+    Raises ScenarioCheckError naming ``vehicle.preset`` or the overridden key."""
     try:
         preset = load_preset(scenario.vehicle.preset)
     except InputError as exc:
@@ -62,7 +62,7 @@ def vehicle_params(scenario: Scenario) -> VehicleParams:
             if exc.key in (None, "vehicle.preset")
             else f"key '{exc.key}': {exc.problem}"
         )
-        raise ScenarioProblem("vehicle.preset", f"{scenario.vehicle.preset!r}: {detail}") from None
+        raise ScenarioCheckError("vehicle.preset", f"{scenario.vehicle.preset!r}: {detail}") from None
     overrides = {
         k: v for k, v in scenario.vehicle.model_dump(exclude={"preset"}).items() if v is not None
     }
@@ -71,7 +71,7 @@ def vehicle_params(scenario: Scenario) -> VehicleParams:
         check_params(params, physical=preset.physical, where="vehicle")
     except InputError as exc:
         key = f"vehicle.{exc.key}" if exc.key and not exc.key.startswith("vehicle") else exc.key
-        raise ScenarioProblem(key, exc.problem) from None
+        raise ScenarioCheckError(key, exc.problem) from None
     return params
 
 
@@ -125,14 +125,16 @@ def build_reference(spec: Any) -> refs.Reference:
 
 
 def obstacle_arrays(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
-    """The obstacles as ``(kinds (n,), data (n, ROW))`` (m); ScenarioProblem names the
+    """The obstacles as ``(kinds (n,), data (n, ROW))`` (m); ScenarioCheckError names the
     obstacle whose geometry is impossible."""
     try:
         return world_arrays(scenario.obstacles)
     except ValueError as exc:
         index = getattr(exc, "index", None)
         problem = getattr(exc, "problem", str(exc))
-        raise ScenarioProblem(f"obstacles.{index}" if index is not None else "obstacles", problem) from None
+        raise ScenarioCheckError(
+            f"obstacles.{index}" if index is not None else "obstacles", problem
+        ) from None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -177,18 +179,18 @@ def fastest_pole(scenario: Scenario) -> float:
         pos, yaw = closed_loop_polynomials(field_gains(scenario))
         for poly, name in ((pos, _POSITION_POLY), (yaw, _YAW_POLY)):
             if not is_hurwitz(poly[::-1][:-1]):
-                raise ScenarioProblem("gains", _unstable_message(poly, name))
+                raise ScenarioCheckError("gains", _unstable_message(poly, name))
         roots = np.concatenate([np.roots(pos), np.roots(yaw)])
     else:
         if scenario.tracking is None:
-            raise ScenarioProblem("tracking", "guidance = 'tracking' needs a [tracking] table")
+            raise ScenarioCheckError("tracking", "guidance = 'tracking' needs a [tracking] table")
         roots_list = []
         for key in ("poles_position", "poles_yaw"):
             poles = as_poles(getattr(scenario.tracking, key))
             try:
                 coefficients_from_poles(poles)
             except ValueError as exc:
-                raise ScenarioProblem(f"tracking.{key}", str(exc)) from None
+                raise ScenarioCheckError(f"tracking.{key}", str(exc)) from None
             roots_list.append(poles)
         roots = np.concatenate(roots_list)
     return float(np.max(np.abs(roots))) if roots.size else 0.0
@@ -196,36 +198,36 @@ def fastest_pole(scenario: Scenario) -> float:
 
 def _check_steps(scenario: Scenario) -> None:
     if scenario.dt_s > MAX_DT_S:
-        raise ScenarioProblem("dt_s", f"{scenario.dt_s} s is too large: at most {MAX_DT_S} s")
+        raise ScenarioCheckError("dt_s", f"{scenario.dt_s} s is too large: at most {MAX_DT_S} s")
     if scenario.dt_s < MIN_DT_S:
-        raise ScenarioProblem("dt_s", f"{scenario.dt_s} s is too small: at least {MIN_DT_S} s")
+        raise ScenarioCheckError("dt_s", f"{scenario.dt_s} s is too small: at least {MIN_DT_S} s")
     steps = scenario.duration_s / scenario.dt_s
     if steps > MAX_STEPS:
-        raise ScenarioProblem(
+        raise ScenarioCheckError(
             "duration_s",
             f"{scenario.duration_s} s at dt_s = {scenario.dt_s} s is {steps:.3g} steps; at most {MAX_STEPS:.0e} per run",
         )
     rows = scenario.duration_s / scenario.output_dt_s
     if rows > MAX_ROWS:
-        raise ScenarioProblem(
+        raise ScenarioCheckError(
             "output_dt_s",
             f"{scenario.duration_s} s stored every {scenario.output_dt_s} s is {rows:.3g} rows; "
             f"at most {MAX_ROWS:.0e}: raise output_dt_s",
         )
     fastest = fastest_pole(scenario)
     if scenario.dt_s * fastest > MAX_DT_TIMES_POLE:
-        raise ScenarioProblem(
+        raise ScenarioCheckError(
             "dt_s",
             f"{scenario.dt_s} s is too large for the closed loop's fastest pole "
             f"({fastest:.3g} rad/s): need dt_s <= {MAX_DT_TIMES_POLE / fastest:.3g} s",
         )
     if steps_ratio(scenario.output_dt_s, scenario.dt_s) is None:
-        raise ScenarioProblem(
+        raise ScenarioCheckError(
             "output_dt_s",
             f"{scenario.output_dt_s} s is not a whole multiple of dt_s = {scenario.dt_s} s",
         )
     if steps_ratio(scenario.duration_s, scenario.output_dt_s) is None:
-        raise ScenarioProblem(
+        raise ScenarioCheckError(
             "duration_s",
             f"{scenario.duration_s} s is not a whole multiple of output_dt_s = {scenario.output_dt_s} s",
         )
@@ -245,7 +247,7 @@ def _check_reference(scenario: Scenario) -> None:
         spans = [("times_s", b - a) for a, b in zip(ref.times_s, ref.times_s[1:], strict=False)]
     for key, span in spans:
         if not span >= dt_s:
-            raise ScenarioProblem(
+            raise ScenarioCheckError(
                 f"tracking.reference.{key}",
                 f"spans {span:.3g} s, less than one step (dt_s = {dt_s} s)"
                 + ("; times must increase" if span <= 0 else ""),
@@ -253,7 +255,7 @@ def _check_reference(scenario: Scenario) -> None:
     try:
         build_reference(ref)
     except ValueError as exc:
-        raise ScenarioProblem("tracking.reference", str(exc)) from None
+        raise ScenarioCheckError("tracking.reference", str(exc)) from None
 
 
 def _check_laser(scenario: Scenario) -> None:
@@ -262,37 +264,37 @@ def _check_laser(scenario: Scenario) -> None:
         return
     las = scenario.laser
     if scenario.guidance == "tracking":
-        raise ScenarioProblem(
+        raise ScenarioCheckError(
             "sensing", "laser sensing feeds the potential field; tracking guidance does not use it"
         )
     if scenario.navigation.repulsion == "sum":
-        raise ScenarioProblem(
+        raise ScenarioCheckError(
             "navigation.repulsion",
             "'sum' needs every obstacle's distance: use sensing = 'exact' (the laser senses the "
             "nearest return only)",
         )
     if not las.min_range_m < las.max_range_m:
-        raise ScenarioProblem(
+        raise ScenarioCheckError(
             "laser.min_range_m",
             f"{las.min_range_m} m must be below max_range_m = {las.max_range_m} m",
         )
     if las.rate_hz * scenario.dt_s > 1.0 + 1e-9:
-        raise ScenarioProblem(
+        raise ScenarioCheckError(
             "laser.rate_hz",
             f"{las.rate_hz} Hz is faster than the integration step allows (at most {1 / scenario.dt_s:g} Hz)",
         )
     if las.pattern == "ring" and las.vertical_rays != 1:
-        raise ScenarioProblem(
+        raise ScenarioCheckError(
             "laser.vertical_rays", 'a ring scan has one vertical ray; use pattern = "block"'
         )
     if las.horizontal_rays * (las.vertical_rays if las.pattern == "block" else 1) > MAX_RAYS:
-        raise ScenarioProblem("laser.horizontal_rays", f"more than {MAX_RAYS:.0e} rays per scan")
+        raise ScenarioCheckError("laser.horizontal_rays", f"more than {MAX_RAYS:.0e} rays per scan")
 
 
 def _check_rotor_limits(scenario: Scenario) -> None:
     lim = scenario.rotor_limits
     if lim is not None and not lim.min_force_N < lim.max_force_N:
-        raise ScenarioProblem(
+        raise ScenarioCheckError(
             "rotor_limits.min_force_N",
             f"{lim.min_force_N} N must be below max_force_N = {lim.max_force_N} N",
         )
@@ -306,9 +308,9 @@ def _check_places(scenario: Scenario, kinds: np.ndarray, data: np.ndarray) -> No
             d = distance(kinds, data, i, *pose.position_m)[0]
             what = f"obstacle {i} ({describe(obs)})"
             if d <= 0:
-                raise ScenarioProblem(f"{label}.position_m", f"lies inside {what}")
+                raise ScenarioCheckError(f"{label}.position_m", f"lies inside {what}")
             if label == "start" and d <= radius:
-                raise ScenarioProblem(
+                raise ScenarioCheckError(
                     "start.position_m",
                     f"the vehicle's bounding sphere (navigation.radius_m = {radius} m) overlaps {what}",
                 )
@@ -316,7 +318,7 @@ def _check_places(scenario: Scenario, kinds: np.ndarray, data: np.ndarray) -> No
 
 def check_scenario(scenario: Scenario) -> VehicleParams:
     """Every check beyond the schema; returns the scenario's vehicle (loaded once). Raises
-    ScenarioProblem naming the key."""
+    ScenarioCheckError naming the key."""
     vp = vehicle_params(scenario)
     _check_steps(scenario)
     _check_reference(scenario)

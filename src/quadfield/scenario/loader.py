@@ -13,7 +13,7 @@ from pydantic import ValidationError
 
 from quadfield.errors import InputError
 from quadfield.scenario import toml_writer
-from quadfield.scenario.checks import ScenarioProblem
+from quadfield.scenario.checks import ScenarioCheckError
 from quadfield.scenario.schema import Scenario
 
 FIGURES_GAINS = {"k_a": 5.0, "k_r": 8.0, "k_y": 5.0, "k_psi": 40.0}
@@ -157,7 +157,7 @@ def _location(raw_loc: list[Any]) -> str:
 def _problem(err: Any) -> tuple[str, str]:
     """(dotted key, problem) of one pydantic error."""
     cause = (err.get("ctx") or {}).get("error")
-    if isinstance(cause, ScenarioProblem):
+    if isinstance(cause, ScenarioCheckError):
         prefix = _location(list(err["loc"]))
         key = ".".join(k for k in (prefix, cause.key or "") if k)
         return key, cause.problem
@@ -204,7 +204,9 @@ def checked(scenario: Scenario) -> Scenario:
     if isinstance(scenario, Scenario) and scenario._checked == id(scenario):
         return scenario
     if not isinstance(scenario, Scenario):
-        raise InputError("simulate", "scenario", f"expected a Scenario, got {type(scenario).__name__}")
+        raise InputError(
+            "simulate", "scenario", f"expected a Scenario, got {type(scenario).__name__}"
+        )
     raw = scenario.model_dump(mode="python", exclude_none=True)
     return validate(raw, f"scenario '{scenario.name}'")
 
@@ -213,7 +215,11 @@ def derive(scenario: Scenario, overrides: dict[str, Any]) -> Scenario:
     """``scenario`` with dotted-key ``overrides`` applied, validated like ``--set``."""
     where = f"scenario '{scenario.name}'"
     if not isinstance(overrides, dict):
-        raise InputError(where, None, f"overrides must be a mapping of dotted keys, got {type(overrides).__name__}")
+        raise InputError(
+            where,
+            None,
+            f"overrides must be a mapping of dotted keys, got {type(overrides).__name__}",
+        )
     raw = scenario.model_dump(mode="json", exclude_none=True)
     for key, value in overrides.items():
         if not isinstance(key, str):

@@ -7,9 +7,7 @@ vehicle, start and goal, gains, obstacles, sensing, guidance, duration and steps
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
-
-from typing import Any
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, create_model, model_validator
 

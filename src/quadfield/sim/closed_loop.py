@@ -18,7 +18,6 @@ from numba.extending import overload
 
 from quadfield.control.feedback_linearization import FL_OK
 from quadfield.model import state as S
-from quadfield.sim.integrators import register_derivative
 from quadfield.sim.stages import KERNELS
 
 
@@ -182,12 +181,18 @@ def assemble(classes: tuple[type, ...]) -> SimpleNamespace:
         )
         return st, guard, rho, rho_s, tr, v1, v2, v3, v4, Ut1, U2, U3, U4
 
-    inputs = njit(error_model="numpy", inline="always")(commanded_inputs)
-
     def derivative(system, t, x, out, first):
-        spec, scr, xs = system.spec, system.scr, x
-        st, guard, rho, rho_s, tr, v1, v2, v3, v4, Ut1, U2, U3, U4 = inputs(
-            spec, t, xs, scr, first
+        # the chain of commanded_inputs, written out: one level of inlining less
+        spec, scr, xs, want = system.spec, system.scr, x, first
+        outs, xm = scr.outs, scr.xm
+        tr = observe(spec.plant, xs, outs)
+        if want:
+            model_view(spec.plant, xs, xm)
+        rho, rho_s, gx, gy, gz = sense(spec.sensor, t, outs, spec, scr, want)
+        v1, v2, v3, v4 = plan(spec.planner, t, outs, rho_s, gx, gy, gz, spec, scr)
+        v1, v2, v3, v4 = filter_command(spec.filter, t, outs, v1, v2, v3, v4, spec)
+        st, guard, Ut1, U2, U3, U4 = control(
+            spec.controller, linearized, xs, xm, tr, v1, v2, v3, v4, want
         )
         rep = scr.report
         if st != FL_OK:
@@ -223,23 +228,17 @@ def commanded_inputs(spec, t, xs, scr, want) -> tuple:
     return assemble(stage_classes(spec)).commanded_inputs(spec, t, xs, scr, want)
 
 
-@overload(commanded_inputs, inline="always")
+@overload(commanded_inputs)
 def _commanded_inputs_compiled(spec, t, xs, scr, want):  # type: ignore[no-untyped-def]
     return assemble(_stage_classes_of_type(spec)).commanded_inputs
 
 
 def closed_loop_derivative(system, t, x, out, first) -> int:
-    """d/dt of the closed loop's 14 states (plant, then controller) into ``out``; returns the
-    FL status. On the step's ``first`` stage the values to record go to ``scr.report``; the
-    first failing stage leaves its status and guard value there."""
+    """d/dt of the closed loop's 14 states (plant, then controller) into ``out`` (14,) at time
+    ``t`` (s); returns the FL status. On the step's ``first`` stage the values to record go
+    to ``scr.report``; the first failing stage leaves its status and guard value there.
+    (Python-side entry; compiled drivers take ``assemble(...).derivative`` directly.)"""
     return assemble(stage_classes(system.spec)).derivative(system, t, x, out, first)
-
-
-def _closed_loop_derivative_of_type(system_type: Any) -> Any:
-    return assemble(_stage_classes_of_type(system_type.types[0])).derivative
-
-
-register_derivative(ClosedLoop, closed_loop_derivative, _closed_loop_derivative_of_type)
 
 
 @njit(cache=True, error_model="numpy")

@@ -74,7 +74,9 @@ def as_plant(plant: Any) -> Plant:
         return Plant(plant)
     except ValueError:
         names = ", ".join(p.value for p in Plant)
-        raise InputError("simulate", "plant", f"unknown plant {plant!r}; use one of: {names}") from None
+        raise InputError(
+            "simulate", "plant", f"unknown plant {plant!r}; use one of: {names}"
+        ) from None
 
 
 def loop_config(scenario: Scenario, vp: Any) -> LoopConfig:
@@ -187,9 +189,7 @@ def compile_run(scenario: Scenario, plant: Any = Plant.MODEL) -> CompiledRun:
         lim = scenario.rotor_limits
         allocation = RotorClamp(float(lim.min_force_N), float(lim.max_force_N))
     plant_stage = ModelPlant(vp) if plant == Plant.MODEL else ChainPlant(vp)
-    controller = FeedbackLinearization(
-        vp, scenario.limits.min_thrust_N, scenario.limits.min_cos
-    )
+    controller = FeedbackLinearization(vp, scenario.limits.min_thrust_N, scenario.limits.min_cos)
     cfg = loop_config(scenario, vp)
     spec = RunSpec(
         cfg, World(kinds, data), goal, sensor, planner, NoFilter(), controller, allocation,
@@ -205,4 +205,3 @@ def compile_run(scenario: Scenario, plant: Any = Plant.MODEL) -> CompiledRun:
     return CompiledRun(
         scenario, plant, spec, initial_state(scenario, plant, vp), scratch(n_rays), outputs
     )
-

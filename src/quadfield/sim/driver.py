@@ -13,6 +13,7 @@ scratch are borrowed views, so the inlined stages count no references.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, NamedTuple
 
@@ -35,10 +36,14 @@ from quadfield.sim.closed_loop import (
     R_U3,
     R_U4,
     R_UT1,
+    STAGE_FIELDS,
     ClosedLoop,
+    RunSpec,
+    assemble,
+    stage_classes,
 )
-from quadfield.sim.integrators import Rk4Work, rk4_step
-from quadfield.sim.stages import rotor_forces, sample
+from quadfield.sim.integrators import Rk4Work, rk4
+from quadfield.sim.stages import KERNELS
 from quadfield.sim.status import Reason, Status
 
 _COMPLETED = int(Status.COMPLETED)
@@ -224,97 +229,127 @@ class RunEnd(NamedTuple):
     """When (s)."""
 
 
+def drive(spec, x0, scr, out) -> tuple:
+    """The loop of ``run_loop`` for the stages of ``spec`` (assembled once per combination of
+    stage records; compiled as one function). Returns the fields of ``RunEnd``."""
+    return assemble_driver(stage_classes(spec))(spec, x0, scr, out)
+
+
+@overload(drive)
+def _drive_compiled(spec, x0, scr, out):  # type: ignore[no-untyped-def]
+    index = {name: i for i, name in enumerate(RunSpec._fields)}
+    classes = tuple(spec.types[index[name]].instance_class for name in STAGE_FIELDS)
+    return assemble_driver(classes)
+
+
+@functools.cache
+def assemble_driver(classes: tuple[type, ...]) -> Any:
+    """The driver loop for one combination of stage records (``STAGE_FIELDS`` order)."""
+    step = rk4(assemble(classes).derivative)
+    sample = KERNELS[classes[0]].sample
+    rotor_forces = KERNELS[classes[4]].forces
+
+    def run(spec, x0, scr, out):
+        cfg, goal = spec.config, spec.goal
+        rows, metrics = out.rows, out.metrics
+        n = x0.shape[0]
+        # one buffer owns the integrator's memory, kept alive to the end; the loop works on
+        # borrowed views of it
+        buf = np.zeros(8 * n)
+        x = borrowed(buf[0:n])
+        xn = borrowed(buf[n : 2 * n])
+        work = Rk4Work(
+            borrowed(buf[2 * n : 6 * n].reshape((4, n))),
+            borrowed(buf[6 * n : 7 * n]),
+            borrowed(buf[7 * n : 8 * n]),
+        )
+        for i in range(n):
+            x[i] = x0[i]
+        system = ClosedLoop(spec, scr)
+        rep, xm = scr.report, scr.xm
+        _init_metrics_compiled(metrics)
+        dt = cfg.dt_s
+        # the status and the event that decided it; the event that stopped the run, if any
+        status, reason, value, t_reason = _COMPLETED, 0, np.nan, np.nan
+        stop, stop_value, t_stop = 0, np.nan, np.nan
+        n_rows = 0
+        n_scans = 0
+        best = np.inf  # closest approach to the goal so far (m)
+        best_at_window = np.inf
+        k = 0
+        t = 0.0
+        while True:
+            t = k * dt
+            last = k == cfg.n_steps
+            n_scans += sample(spec.sensor, k, x, spec, scr, out)
+            rep[R_FAIL_STATUS] = 0.0
+            st_first, st_any = step(system, t, x, dt, work, xn)
+            rho = rep[R_RHO]
+            F1, F2, F3, F4 = rotor_forces(
+                spec.allocation, rep[R_U1], rep[R_U2], rep[R_U3], rep[R_U4]
+            )
+            if k % cfg.output_every == 0 and n_rows < rows.shape[0]:
+                _log(rows, n_rows, t, xm, rep, F1, F2, F3, F4)
+                n_rows += 1
+            if st_first == FL_OK:
+                f_min = min(min(F1, F2), min(F3, F4))
+                dist = _accumulate(metrics, t, dt, x, xm, scr.outs, rho, f_min, goal, cfg, last)
+                # flags: the first of a collision and an implausible state decides the status
+                if status == _COMPLETED:
+                    if rho <= 0.0:
+                        status, reason, value, t_reason = _COLLIDED, _R_COLLISION, rho, t
+                    else:
+                        code, val = _plausibility(xm, cfg)
+                        if code != 0:
+                            status, reason, value, t_reason = _IMPLAUSIBLE, code, val, t
+                # stops
+                best = min(best, dist)
+                if cfg.progress_window_steps > 0 and k > 0 and k % cfg.progress_window_steps == 0:
+                    if (
+                        dist > cfg.trap_distance_m
+                        and not best_at_window - best >= cfg.min_progress_m
+                    ):
+                        stop, stop_value, t_stop = _R_NO_PROGRESS, dist, t
+                        if status == _COMPLETED:
+                            status, reason, value, t_reason = _TRAPPED, stop, stop_value, t_stop
+                        break
+                    best_at_window = best
+                if last and cfg.progress_window_steps > 0 and status == _COMPLETED:
+                    speed = _norm3(xm[S.VX], xm[S.VY], xm[S.VZ])
+                    if dist > cfg.goal_tolerance_m and speed < cfg.trapped_speed_mps:
+                        status, reason, value, t_reason = _TRAPPED, _R_STOPPED_AWAY, dist, t
+            if st_first != FL_OK or (st_any != FL_OK and not last):
+                stop, stop_value, t_stop = int(rep[R_FAIL_STATUS]), rep[R_FAIL_VALUE], t
+                if status == _COMPLETED:
+                    status, reason, value, t_reason = _SINGULAR, stop, stop_value, t_stop
+                break
+            if last:
+                break
+            finite = True
+            for i in range(n):
+                if not math.isfinite(xn[i]):
+                    finite = False
+            far = _norm3(xn[0], xn[1], xn[2])
+            if not finite or far > cfg.divergence_m:
+                t = (k + 1) * dt
+                stop = _R_NOT_FINITE if not finite else _R_TOO_FAR
+                stop_value, t_stop = far, t
+                if status == _COMPLETED:
+                    status, reason, value, t_reason = _DIVERGED, stop, stop_value, t_stop
+                break
+            metrics[G.M_PATH] += _norm3(xn[0] - x[0], xn[1] - x[1], xn[2] - x[2])
+            for i in range(n):
+                x[i] = xn[i]
+            k += 1
+        keep_alive(buf)
+        return n_rows, status, t, n_scans, reason, value, t_reason, stop, stop_value, t_stop
+
+    return run
+
+
 @njit(cache=True, error_model="numpy")
 def run_loop(spec, x0, scr, out) -> tuple:
     """Integrate the closed loop of ``spec`` (a ``RunSpec``) from ``x0`` (14,) for
     ``spec.config.n_steps`` RK4 steps with the scratch ``scr`` and the outputs ``out``
     (``Outputs``). Returns the fields of ``RunEnd``."""
-    spec, scr, out = borrow_tree(spec), borrow_tree(scr), borrow_tree(out)
-    cfg, goal = spec.config, spec.goal
-    rows, metrics = out.rows, out.metrics
-    n = x0.shape[0]
-    # one buffer owns the integrator's memory, kept alive to the end; the loop works on
-    # borrowed views of it
-    buf = np.zeros(8 * n)
-    x = borrowed(buf[0:n])
-    xn = borrowed(buf[n : 2 * n])
-    work = Rk4Work(
-        borrowed(buf[2 * n : 6 * n].reshape((4, n))),
-        borrowed(buf[6 * n : 7 * n]),
-        borrowed(buf[7 * n : 8 * n]),
-    )
-    for i in range(n):
-        x[i] = x0[i]
-    system = ClosedLoop(spec, scr)
-    rep, xm = scr.report, scr.xm
-    _init_metrics_compiled(metrics)
-    dt = cfg.dt_s
-    # the status and the event that decided it; the event that stopped the run, if any
-    status, reason, value, t_reason = _COMPLETED, 0, np.nan, np.nan
-    stop, stop_value, t_stop = 0, np.nan, np.nan
-    n_rows = 0
-    n_scans = 0
-    best = np.inf  # closest approach to the goal so far (m)
-    best_at_window = np.inf
-    k = 0
-    t = 0.0
-    while True:
-        t = k * dt
-        last = k == cfg.n_steps
-        n_scans += sample(spec.sensor, k, x, spec, scr, out)
-        rep[R_FAIL_STATUS] = 0.0
-        st_first, st_any = rk4_step(system, t, x, dt, work, xn)
-        rho = rep[R_RHO]
-        F1, F2, F3, F4 = rotor_forces(spec.allocation, rep[R_U1], rep[R_U2], rep[R_U3], rep[R_U4])
-        if k % cfg.output_every == 0 and n_rows < rows.shape[0]:
-            _log(rows, n_rows, t, xm, rep, F1, F2, F3, F4)
-            n_rows += 1
-        if st_first == FL_OK:
-            f_min = min(min(F1, F2), min(F3, F4))
-            dist = _accumulate(metrics, t, dt, x, xm, scr.outs, rho, f_min, goal, cfg, last)
-            # flags: the first of a collision and an implausible state decides the status
-            if status == _COMPLETED:
-                if rho <= 0.0:
-                    status, reason, value, t_reason = _COLLIDED, _R_COLLISION, rho, t
-                else:
-                    code, val = _plausibility(xm, cfg)
-                    if code != 0:
-                        status, reason, value, t_reason = _IMPLAUSIBLE, code, val, t
-            # stops
-            best = min(best, dist)
-            if cfg.progress_window_steps > 0 and k > 0 and k % cfg.progress_window_steps == 0:
-                if dist > cfg.trap_distance_m and not best_at_window - best >= cfg.min_progress_m:
-                    stop, stop_value, t_stop = _R_NO_PROGRESS, dist, t
-                    if status == _COMPLETED:
-                        status, reason, value, t_reason = _TRAPPED, stop, stop_value, t_stop
-                    break
-                best_at_window = best
-            if last and cfg.progress_window_steps > 0 and status == _COMPLETED:
-                speed = _norm3(xm[S.VX], xm[S.VY], xm[S.VZ])
-                if dist > cfg.goal_tolerance_m and speed < cfg.trapped_speed_mps:
-                    status, reason, value, t_reason = _TRAPPED, _R_STOPPED_AWAY, dist, t
-        if st_first != FL_OK or (st_any != FL_OK and not last):
-            stop, stop_value, t_stop = int(rep[R_FAIL_STATUS]), rep[R_FAIL_VALUE], t
-            if status == _COMPLETED:
-                status, reason, value, t_reason = _SINGULAR, stop, stop_value, t_stop
-            break
-        if last:
-            break
-        finite = True
-        for i in range(n):
-            if not math.isfinite(xn[i]):
-                finite = False
-        far = _norm3(xn[0], xn[1], xn[2])
-        if not finite or far > cfg.divergence_m:
-            t = (k + 1) * dt
-            stop = _R_NOT_FINITE if not finite else _R_TOO_FAR
-            stop_value, t_stop = far, t
-            if status == _COMPLETED:
-                status, reason, value, t_reason = _DIVERGED, stop, stop_value, t_stop
-            break
-        metrics[G.M_PATH] += _norm3(xn[0] - x[0], xn[1] - x[1], xn[2] - x[2])
-        for i in range(n):
-            x[i] = xn[i]
-        k += 1
-    keep_alive(buf)
-    return n_rows, status, t, n_scans, reason, value, t_reason, stop, stop_value, t_stop
+    return drive(borrow_tree(spec), x0, borrow_tree(scr), borrow_tree(out))

@@ -1,11 +1,9 @@
 """Fixed-step classic Runge–Kutta 4, allocation-free, for any system with a derivative.
 
-``rk4_step(system, t, x, dt, work, xn)`` advances ``dx/dt = derivative(system, t, x)``
-(design §11). The derivative is the one registered for the system record's type with
-``register_derivative``; in compiled code the type picks it at compile time and its single
-call site is inlined once (the four stages run in a loop), which keeps the compiled loop
-small. The slopes live in one (4, n) array ``work.K`` (row s = k_{s+1}), so no array variable
-is rebound per stage.
+``rk4(derivative)`` is the step of ``dx/dt = derivative(system, t, x)`` (design §11) for any
+system record; its single call of the derivative is inlined once (the four stages run in a
+loop), which keeps the compiled loop small. The slopes live in one (4, n) array ``work.K``
+(row s = k_{s+1}), so no array variable is rebound per stage.
 """
 
 from __future__ import annotations
@@ -13,23 +11,7 @@ from __future__ import annotations
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit, types
-from numba.core import errors
-from numba.extending import overload
-
-DERIVATIVES: dict[type, Any] = {}
-"""System record type -> ``f(system, t, x, out, first) -> status`` writing dx/dt into out."""
-COMPILED_DERIVATIVES: dict[type, Any] = {}
-"""System record type -> a function of the system's numba type giving the derivative to
-compile for it (by default the registered one)."""
-
-
-def register_derivative(system_type: type, function: Any, of_type: Any = None) -> None:
-    """Make ``function(system, t (s), x (n,), out (n,), first) -> status (int)`` the derivative
-    of systems of type ``system_type``; ``first`` is True at a step's first stage.
-    ``of_type(numba type) -> function``, when given, picks the function compiled code uses."""
-    DERIVATIVES[system_type] = function
-    COMPILED_DERIVATIVES[system_type] = of_type or (lambda _: function)
+from numba import njit
 
 
 class Rk4Work(NamedTuple):
@@ -46,20 +28,6 @@ class Rk4Work(NamedTuple):
 def rk4_work(n: int) -> Rk4Work:
     """Fresh work arrays for ``rk4_step`` on n states."""
     return Rk4Work(np.zeros((4, n)), np.zeros(n), np.zeros(n))
-
-
-def derivative(system: Any, t: float, x: np.ndarray, out: np.ndarray, first: bool) -> int:
-    """dx/dt of ``system`` at time ``t`` (s) and state ``x`` (n,) into ``out`` (n,); returns
-    the system's status (0: fine)."""
-    return DERIVATIVES[type(system)](system, t, x, out, first)
-
-
-@overload(derivative, inline="always")
-def _derivative_compiled(system, t, x, out, first):  # type: ignore[no-untyped-def]
-    cls = getattr(system, "instance_class", None)
-    if not isinstance(system, types.BaseNamedTuple) or cls not in DERIVATIVES:
-        raise errors.TypingError(f"no derivative registered for {system}")
-    return COMPILED_DERIVATIVES[cls](system)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -92,26 +60,37 @@ def rk4_combine(x: np.ndarray, dt: float, K: np.ndarray, out: np.ndarray) -> Non
         out[i] = x[i] + dt / 6.0 * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def rk4_step(system: Any, t: float, x: np.ndarray, dt: float, work: Rk4Work, xn: np.ndarray):
-    """One RK4 step of ``system`` from ``x`` (n,) at ``t`` (s) over ``dt`` (s) into ``xn`` (n,).
+def rk4(derivative: Any) -> Any:
+    """The RK4 step of the system whose derivative is ``derivative(system, t (s), x (n,),
+    out (n,), first) -> status (int)`` (``first``: the step's first stage).
 
-    Returns (status of the first stage, first non-zero status of any stage). A stage whose
-    status is not 0 still writes its derivative (the system decides what; the closed loop
-    writes zeros)."""
-    K, xs, deriv = work.K, work.xs, work.deriv
-    status_first = 0
-    status_any = 0
-    for stage in range(4):
-        h = rk4_stage_offset(stage, dt)
-        rk4_stage_state(x, h, K, stage, xs)
-        status = derivative(system, t + h, xs, deriv, stage == 0)
-        for i in range(x.shape[0]):
-            K[stage, i] = deriv[i]
-        if stage == 0:
-            status_first = status
-        if status != 0 and status_any == 0:
-            status_any = status
-    rk4_combine(x, dt, K, xn)
-    return status_first, status_any
+    Returns ``step(system, t, x, dt, work, xn) -> (status of the first stage, first non-zero
+    status of any stage)``: one step from ``x`` (n,) at ``t`` (s) over ``dt`` (s) into ``xn``
+    (n,), with ``work`` an ``Rk4Work``. A stage whose status is not 0 still writes its
+    derivative (the system decides what; the closed loop writes zeros). Compiled code inlines
+    ``derivative`` once (the four stages run in a loop), which keeps the compiled loop small;
+    ``derivative`` must be compiled with ``inline="always"`` or be a plain function."""
+    f = (
+        derivative
+        if hasattr(derivative, "py_func")
+        else njit(error_model="numpy", inline="always")(derivative)
+    )
 
+    def step(system, t, x, dt, work, xn):
+        K, xs, deriv = work.K, work.xs, work.deriv
+        status_first = 0
+        status_any = 0
+        for stage in range(4):
+            h = rk4_stage_offset(stage, dt)
+            rk4_stage_state(x, h, K, stage, xs)
+            status = f(system, t + h, xs, deriv, stage == 0)
+            for i in range(x.shape[0]):
+                K[stage, i] = deriv[i]
+            if stage == 0:
+                status_first = status
+            if status != 0 and status_any == 0:
+                status_any = status
+        rk4_combine(x, dt, K, xn)
+        return status_first, status_any
+
+    return njit(error_model="numpy", inline="always")(step)

@@ -26,7 +26,9 @@ def _finite_or_none(value: float) -> float | None:
     return float(value) if math.isfinite(value) else None
 
 
-def compute_metrics(acc: np.ndarray, rows: np.ndarray, end: Any, goal: Any, tol_m: float) -> dict[str, Any]:
+def compute_metrics(
+    acc: np.ndarray, rows: np.ndarray, end: Any, goal: Any, tol_m: float
+) -> dict[str, Any]:
     """The metrics dict: the design §8 names, then extras (``end_time_s``,
     ``collision_time_s``, ``status_reason`` (what decided the status), ``stopped_by``
     (what stopped the run early), ``jerk_rms_mps3``, ``max_abs_yaw_rate_radps``).

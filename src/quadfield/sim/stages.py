@@ -462,7 +462,9 @@ def _slot(name: str, kernel: str, params: str, doc: str) -> Any:
     record: by ``type()`` from Python, by the record's type at compile time (inlined)."""
     first = params.split(",")[0].strip()
     namespace: dict[str, Any] = {"KERNELS": KERNELS}
-    exec(f"def {name}({params}):\n    return KERNELS[type({first})].{kernel}({params})\n", namespace)
+    exec(
+        f"def {name}({params}):\n    return KERNELS[type({first})].{kernel}({params})\n", namespace
+    )
     slot = namespace[name]
     slot.__doc__ = doc
     slot.__module__ = __name__
