@@ -75,7 +75,7 @@ def test_goal_inside_the_c_obstacle_is_trapped():
 
 def test_no_obstacles_means_no_clearance():
     res = run(["obstacles=[]", "duration_s=2"])
-    assert res.metrics["min_clearance_m"] == float("inf")
+    assert res.metrics["min_clearance_m"] is None  # one convention: missing is None
     assert json.loads(res.metrics_json())["min_clearance_m"] is None
     assert np.all(np.isinf(res.rho))
 

@@ -21,7 +21,8 @@ import quadfield
 from quadfield import InputError, Scenario
 from quadfield.cli import app
 from quadfield.scenario import toml_writer
-from quadfield.scenario.loader import parse_value, vehicle_params
+from quadfield.scenario.checks import vehicle_params
+from quadfield.scenario.loader import parse_value
 
 
 def load(name: str = "report-sim1", *overrides: str) -> Scenario:
@@ -95,9 +96,9 @@ def test_top_level_key():
 def test_vehicle_parameter_reaches_the_vehicle_record():
     sc = load("report-sim1", "vehicle.mass_kg=0.7")
     assert sc.vehicle.mass_kg == 0.7
-    params = vehicle_params(sc, "test")
+    params = vehicle_params(sc)
     assert params.mass_kg == 0.7
-    assert params.inertia_x_kg_m2 == vehicle_params(load(), "test").inertia_x_kg_m2
+    assert params.inertia_x_kg_m2 == vehicle_params(load()).inertia_x_kg_m2
 
 
 def test_list_index_in_an_array_of_tables():

@@ -376,14 +376,25 @@ def test_malformed_scenario_file_names_the_key(tmp_path, changes, base, key, wor
         assert word in err.problem, err.message
 
 
-def test_several_problems_are_one_line_naming_the_first(tmp_path):
+def test_several_problems_are_one_line_naming_every_key(tmp_path):
     path = write_toml(
         tmp_path, with_changes(BASE_SIM1, {"dt_s": "x", "gains.k_a": "y", "bogus": 1})
     )
     err = load_error(path)
     assert_one_clear_line(err, path)
     assert err.key == "dt_s"
-    assert "2 more problems" in err.problem
+    assert "key 'gains.k_a': Input should be a valid number (got 'y')" in err.problem
+    assert "key 'bogus': unknown key" in err.problem
+
+
+def test_a_fragment_missing_two_keys_names_both(tmp_path):
+    """The README's tracking fragment alone: both missing keys in one line."""
+    path = tmp_path / "fragment.toml"
+    path.write_text('guidance = "tracking"\n[tracking.reference]\ntype = "line"\nstart_m = [0, 0, 7]\n')
+    err = load_error(path)
+    assert_one_clear_line(err, path)
+    for key in ("start", "goal", "tracking.reference.end_m", "tracking.reference.duration_s"):
+        assert f"'{key}'" in err.message
 
 
 def test_unknown_builtin_name_lists_the_builtins():

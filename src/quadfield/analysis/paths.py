@@ -13,9 +13,9 @@ def acceleration(result: Result) -> np.ndarray:
 
     Exact from the stored state (no differencing).
     """
-    from quadfield.scenario.loader import vehicle_params
+    from quadfield.scenario.checks import vehicle_params
 
-    vp = vehicle_params(result.scenario, f"scenario '{result.scenario.name}'")
+    vp = result.scenario._vehicle or vehicle_params(result.scenario)
     phi, theta, psi = result.phi, result.theta, result.psi
     cf, sf, ct, st, cp, sp = (
         np.cos(phi),

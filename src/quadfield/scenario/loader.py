@@ -170,18 +170,16 @@ def _problem(err: Any) -> tuple[str, str]:
 
 
 def input_error(exc: ValidationError, where: str) -> InputError:
-    """One InputError for a failed validation: the key and problem, or every problem of a
-    table on one line when there are several."""
-    problems = []
+    """One InputError for a failed validation: the first key and its problem, then every
+    other key with its problem on the same line (one problem per key)."""
+    problems: dict[str, str] = {}
     for err in exc.errors():
-        problem = _problem(err)
-        if problem not in problems:
-            problems.append(problem)
-    if len(problems) == 1:
-        key, msg = problems[0]
-        return InputError(where, key or None, msg)
-    listed = "; ".join(f"key '{k}': {m}" if k else m for k, m in problems)
-    return InputError(where, None, f"{len(problems)} problems: {listed}")
+        key, msg = _problem(err)
+        problems.setdefault(key, msg)
+    (key, msg), *others = problems.items()
+    if others:
+        msg += "; also " + "; ".join(f"key '{k}': {m}" if k else m for k, m in others)
+    return InputError(where, key or None, msg)
 
 
 def validate(raw: dict[str, Any], where: str) -> Scenario:

@@ -258,6 +258,12 @@ class Scenario(Strict):
     _vehicle: Any = PrivateAttr(default=None)
     _checked: int = PrivateAttr(default=0)
 
+    def __eq__(self, other: object) -> bool:
+        """Equal when every field is (what validation cached is not compared)."""
+        return type(other) is type(self) and self.__dict__ == other.__dict__
+
+    __hash__ = Strict.__hash__
+
     @model_validator(mode="after")
     def _check(self) -> Scenario:
         """The semantic checks (``scenario.checks``), run by every validation."""
