@@ -18,7 +18,7 @@ from numba.extending import overload
 
 from quadfield.control.feedback_linearization import FL_OK
 from quadfield.model import state as S
-from quadfield.sim.stages import KERNELS
+from quadfield.sim.stages import KERNELS, allocate
 
 
 class LoopConfig(NamedTuple):

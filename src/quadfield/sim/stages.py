@@ -505,3 +505,9 @@ model_view = _slot(
     "plant, xs, xm",
     """The model's 14 signals (``model.state`` layout, SI) of the state ``xs`` into ``xm``.""",
 )
+allocate = _slot(
+    "allocate",
+    "allocate",
+    "alloc, U1, U2, U3, U4",
+    """The inputs (U1..U4, N) the plant gets for the commanded inputs (N).""",
+)

@@ -1,0 +1,155 @@
+"""A sampled loop: the compiled controller ticks every control period, the plant steps between.
+
+This is how a plant that steps outside the compiled code (a physics engine, a real vehicle)
+is driven: at each tick ``closed_loop.control_tick`` takes the measured rigid-body state and
+the time and returns the inputs, which are held (zero-order hold) until the next tick; the
+controller's own state (U1, eta) advances inside the tick. Here the plant is eq. (4) itself,
+stepped by RK4 with the inputs held, so the sampled loop can be checked against the
+continuous one: as the period T goes to zero it converges to it at first order, since the
+held inputs differ from the continuous ones by O(T) at every instant (design §11).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from quadfield.control.feedback_linearization import FL_OK
+from quadfield.errors import InputError
+from quadfield.model import state as S
+from quadfield.model.dynamics import plant_derivative_trig
+from quadfield.model.frames import attitude_trig
+from quadfield.scenario.schema import Scenario, steps_ratio
+from quadfield.sim import signals as G
+from quadfield.sim.closed_loop import control_tick
+from quadfield.sim.compile import compile_run
+from quadfield.sim.driver import RunEnd, _accumulate, _init_metrics, _plausibility
+from quadfield.sim.integrators import rk4, rk4_work
+from quadfield.sim.result import Result
+from quadfield.sim.stages import KERNELS
+from quadfield.sim.status import Plant, Reason, Status
+
+
+class HeldInputs(NamedTuple):
+    """Eq. (4) with its inputs held: the plant between two ticks."""
+
+    vp: object
+    """VehicleParams."""
+    U1: float
+    """Thrust (N)."""
+    U2: float
+    """Roll input (N)."""
+    U3: float
+    """Pitch input (N)."""
+    U4: float
+    """Yaw input (N)."""
+
+
+def held_derivative(system, t, x, out, first) -> int:
+    """d/dt of the 12 plant states (``model.state`` layout) under held inputs; always 0."""
+    tr = attitude_trig(x[S.PHI], x[S.THETA], x[S.PSI])
+    plant_derivative_trig(x, tr, system.U1, system.U2, system.U3, system.U4, system.vp, out)
+    return 0
+
+
+_held_step = rk4(held_derivative)
+
+
+@njit(cache=True, error_model="numpy")
+def advance_held(system, x, dt, n_steps, work, xn) -> None:
+    """Step the plant ``x`` (12,) under ``system`` (HeldInputs) by ``n_steps`` RK4 steps of
+    ``dt`` (s), in place (``xn`` (12,) is scratch)."""
+    for _ in range(n_steps):
+        _held_step(system, 0.0, x, dt, work, xn)
+        for i in range(x.shape[0]):
+            x[i] = xn[i]
+
+
+def simulate_sampled(scenario: Scenario, control_period_s: float) -> Result:
+    """Fly ``scenario`` on the model plant with the controller sampled every
+    ``control_period_s`` (s) and its inputs held in between (the plant stepped by RK4 at the
+    scenario's ``dt_s``). The period must be a whole multiple of ``dt_s`` and divide
+    ``output_dt_s``. Statuses: collided and implausible flag the run; singular and diverged
+    stop it (the trapped test is the continuous loop's). Returns a Result like ``simulate``.
+    """
+    run = compile_run(scenario, Plant.MODEL)
+    sc, spec = run.scenario, run.spec
+    where = f"scenario '{sc.name}'"
+    sub = steps_ratio(control_period_s, sc.dt_s) if control_period_s > 0 else None
+    every = steps_ratio(sc.output_dt_s, control_period_s) if sub else None
+    if sub is None or every is None:
+        raise InputError(
+            where,
+            "control_period_s",
+            f"{control_period_s} s must be a whole multiple of dt_s = {sc.dt_s} s and divide "
+            f"output_dt_s = {sc.output_dt_s} s",
+        )
+    cfg, vp, scr = spec.config, run.scenario._vehicle, run.scratch
+    period = sub * sc.dt_s
+    n_ticks = cfg.n_steps // sub
+    forces = KERNELS[type(spec.allocation)].forces
+    x = run.x0[: S.N_PLANT].copy()
+    ctrl = run.x0[S.U1 : S.ETA + 1].copy()
+    xn, work = np.zeros(S.N_PLANT), rk4_work(S.N_PLANT)
+    rows, metrics = run.outputs.rows, run.outputs.metrics
+    _init_metrics(metrics)
+    status, reason, value, t_reason = Status.COMPLETED, Reason.NONE, math.nan, math.nan
+    stop, stop_value, t_stop = Reason.NONE, math.nan, math.nan
+    n_rows, t = 0, 0.0
+    for k in range(n_ticks + 1):
+        t = k * period
+        last = k == n_ticks
+        st, guard, rho, rho_s, U1, U2, U3, U4 = control_tick(spec, ctrl, x, t, period, scr)
+        F = forces(spec.allocation, U1, U2, U3, U4)
+        if k % every == 0 and n_rows < rows.shape[0]:
+            _record(rows[n_rows], t, scr.xm, rho, rho_s, U2, U3, U4, F)
+            n_rows += 1
+        if st != FL_OK:
+            stop, stop_value, t_stop = Reason(st), guard, t
+            if status == Status.COMPLETED:
+                status, reason, value, t_reason = Status.SINGULAR, stop, stop_value, t
+            break
+        f_min = min(F)
+        _accumulate(metrics, t, period, x, scr.xm, scr.outs, rho, f_min, spec.goal, cfg, last)
+        if status == Status.COMPLETED:
+            if rho <= 0.0:
+                status, reason, value, t_reason = Status.COLLIDED, Reason.COLLISION, rho, t
+            else:
+                code, val = _plausibility(scr.xm, cfg)
+                if code:
+                    status, reason, value, t_reason = Status.IMPLAUSIBLE, Reason(code), val, t
+        if last:
+            break
+        before = x.copy()
+        advance_held(HeldInputs(vp, U1, U2, U3, U4), x, sc.dt_s, sub, work, xn)
+        far = float(np.linalg.norm(x[:3]))
+        if not np.all(np.isfinite(x)) or far > cfg.divergence_m:
+            t = (k + 1) * period
+            finite = bool(np.all(np.isfinite(x)))
+            stop = Reason.TOO_FAR if finite else Reason.NOT_FINITE
+            stop_value, t_stop = far, t
+            if status == Status.COMPLETED:
+                status, reason, value, t_reason = Status.DIVERGED, stop, far, t
+            break
+        metrics[G.M_PATH] += float(np.linalg.norm(x[:3] - before[:3]))
+    end = RunEnd(
+        n_rows, int(status), t, 0, int(reason), value, t_reason, int(stop), stop_value, t_stop
+    )
+    from quadfield.sim.simulation import result_of
+
+    return result_of(run, end)
+
+
+def _record(row, t, xm, rho, rho_s, U2, U3, U4, F) -> None:
+    row[G.COL_T] = t
+    row[G.COL_STATE : G.COL_STATE + S.N_EXTENDED] = xm
+    row[G.COL_U2], row[G.COL_U3], row[G.COL_U4] = U2, U3, U4
+    row[G.COL_RHO] = rho
+    row[G.COL_F : G.COL_F + 4] = F
+    row[G.COL_UT1] = np.nan  # the tick holds U1~; not a continuous signal here
+    row[G.COL_RHO_EST] = rho_s
+
+
