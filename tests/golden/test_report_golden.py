@@ -3,7 +3,7 @@
 1. Golden values (``report_golden.json``, written by ``make_golden.py``): a fresh run must give
    the stored [x, y, z, psi] at 5, 10, 20, 40, 60 s and the main metrics. This catches any
    unintended change of the results.
-2. Truth independent of this code: values read off the report's own figures (SPEC §5), which
+2. Truth independent of this code: values read off the report's own figures (design §5.5), which
    the ``figures`` gain set must redraw (fig. 6 and fig. 11 of Sim 1); the closed-form yaw
    response; the symmetry x(t) = y(t) of Sim 2; Sim 1 passing the cylinder.
 """
@@ -94,7 +94,7 @@ def test_golden_comparison_can_fail(runs):
     )
 
 
-# --- independent truth: the report's figures (SPEC §5) ----------------------------------------
+# --- independent truth: the report's figures (design §5.5) --------------------------------------
 
 
 def at(result, name, t_s):

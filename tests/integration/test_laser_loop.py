@@ -557,7 +557,7 @@ def test_authors_sensor_is_blind_to_the_close_pass_of_sim3(authors_run):
 def test_contact_mode_takes_close_returns_as_contact_not_as_a_collision(authors_run):
     """With below_min_range = "contact" a return inside the minimum range is taken as contact by
     the guidance (rho_est = -r: the strongest repulsion); collisions are still judged by the true
-    clearance (SPEC §8)."""
+    clearance (design §8)."""
     run = authors_run("report-sim3", ['laser.below_min_range="contact"'])
     contact = np.flatnonzero(run.rho_est < 0)
     assert contact.size > 0

@@ -1,7 +1,7 @@
 """The eq. (4) model under feedback linearization against the ideal integrator chains.
 
 With exact sensing and a drag-free model the linearization is exact, so the two plants must
-fly the same outputs up to integration error (SPEC §5); the chain plant's attitude, rates and
+fly the same outputs up to integration error (design §5); the chain plant's attitude, rates and
 inputs come from differential flatness and must match the model's too.
 """
 

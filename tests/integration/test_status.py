@@ -1,4 +1,4 @@
-"""Run statuses (SPEC §8) and early stops: every outcome is reported, nothing computed is lost."""
+"""Run statuses (design §12) and early stops: every outcome is reported, nothing computed is lost."""
 
 import json
 import os

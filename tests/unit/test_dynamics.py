@@ -1,4 +1,4 @@
-"""The eq. (4) model, the attitude conventions and angle wrapping (SPEC §1-2).
+"""The eq. (4) model, the attitude conventions and angle wrapping (design §1-§2).
 
 ``plant_derivative`` is compared against an independent transcription of eq. (4) as printed
 in the report (trigonometric entries written out, drag and gyroscopic terms included);

@@ -1,4 +1,4 @@
-"""Feedback linearization with dynamic extension against a symbolic derivation (SPEC §3).
+"""Feedback linearization with dynamic extension against a symbolic derivation (design §3).
 
 The extended system is built in sympy from eq. (4) (drag-free, with the gyroscopic Omega_m
 terms) and eq. (15) (U1' = eta, eta' = U1~). Lie derivatives of the outputs [x, y, z, psi]

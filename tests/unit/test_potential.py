@@ -1,4 +1,4 @@
-"""Potential field (SPEC §4) and obstacle distances against independent truth.
+"""Potential field (design §4) and obstacle distances against independent truth.
 
 The repulsion must be minus the gradient of Khatib's potential
 ``U_rep = 1/2 k_r (1/rho - 1/rho_max)^2`` (eq. 26), checked by central differences of the

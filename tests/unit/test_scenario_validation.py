@@ -1,6 +1,6 @@
 """Scenario validation: every malformed scenario gives one InputError naming the file and key.
 
-Explicit cases cover each rule of the schema and of the semantic checks (SPEC §3-§5); a
+Explicit cases cover each rule of the schema and of the semantic checks (design §13); a
 property-based part mutates a valid scenario into arbitrary broken files and checks that
 loading either succeeds or raises InputError, never anything else, on the library path and
 through the ``quadfield run`` command.

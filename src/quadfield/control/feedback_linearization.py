@@ -5,7 +5,7 @@ the inputs are ``u~ = [U1~ = d(eta)/dt, U2, U3, U4]``. With outputs ``y = [x, y,
 relative degrees are [4, 4, 4, 2] and ``u~ = J~^-1 (-l + v)`` gives ``x^(4) = v1..3`` and
 ``psi'' = v4`` exactly. The model terms ignore drag, as the report's eq. (17) does.
 
-Closed form (SPEC §3), with ``s = [q U1, -p U1, eta]``:
+Closed form (design §3), with ``s = [q U1, -p U1, eta]``:
 acceleration ``R e3 U1/m - g e3``, jerk ``R s / m``, snap ``R (w x s + ds/dt) / m``.
 The ``*_trig`` kernels take the attitude's trigonometry computed once by the loop.
 """

@@ -1,4 +1,4 @@
-"""Attitude conventions (SPEC §1): R_WB = Rz(psi) Ry(theta) Rx(phi), Euler kinematics.
+"""Attitude conventions (design §1): R_WB = Rz(psi) Ry(theta) Rx(phi), Euler kinematics.
 
 The compiled loop computes the trigonometry of an attitude once per evaluation
 (``attitude_trig``) and hands it to every stage; the ``*_from_trig`` kernels take it.

@@ -1,4 +1,4 @@
-"""Index constants of the state vectors (SPEC §1). One definition, used everywhere.
+"""Index constants of the state vectors (design §1). One definition, used everywhere.
 
 Model plant, 12 states plus the two dynamic-extension states of the controller:
 ``x y z phi theta psi vx vy vz p q r U1 eta`` (m, rad, m/s in W, rad/s in B, N, N/s).

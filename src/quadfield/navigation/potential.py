@@ -16,7 +16,7 @@ from quadfield.world.shapes import distance_to
 
 
 class FieldGains(NamedTuple):
-    """Gains of the potential field and its damping (report §5 table names, SPEC §4)."""
+    """Gains of the potential field and its damping (report §5 table names, design §4)."""
 
     k_a: float
     """Attraction on x, y, z (1/s^4)."""

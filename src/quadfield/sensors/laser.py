@@ -1,4 +1,4 @@
-"""A body-mounted laser scanner and the estimate of rho and grad(rho) from one scan (SPEC §4, §6).
+"""A body-mounted laser scanner and the estimate of rho and grad(rho) from one scan (design §10).
 
 The scanner sits at the centre of mass and turns with the vehicle: its rays are fixed in the
 body frame and rotated by R_WB. A scan is a ring (2D: one vertical row) or a block (3D:
@@ -6,7 +6,9 @@ horizontal x vertical rays over given fields of view). Each ray returns the rang
 obstacle surface within ``max_range_m``, with Gaussian range noise and random dropouts; returns
 below ``min_range_m`` are ignored or taken as contact. From a scan the potential field needs
 ``rho_real`` (the nearest return) and ``grad(rho)`` (the unit vector from that return's hit
-point back to the vehicle, in the world frame); with no return there is no repulsion.
+point back to the vehicle, in the world frame); with no return there is no repulsion. Noise
+and dropouts draw from the generator the caller passes (the run's own, seeded by
+``laser.seed``). The report authors' Gazebo sensor, a preset of these settings, is design §6.
 """
 
 from __future__ import annotations
@@ -46,7 +48,8 @@ class LaserParams(NamedTuple):
     dt_s: float
     """Integration step (s), to time the logged scans."""
     seed: int
-    """Seed of the noise and dropouts."""
+    """The scenario's ``laser.seed``: the run's generator of noise and dropouts is seeded with it
+    (the generator itself is passed to ``scan``)."""
 
 
 def ray_directions_B(
@@ -137,4 +140,3 @@ def nearest_return(ranges: np.ndarray, dirs_B: np.ndarray, tr: Trig, params: Las
     gy = -(R[3] * bx + R[4] * by + R[5] * bz)
     gz = -(R[6] * bx + R[7] * by + R[8] * bz)
     return (0.0 if contact else best), gx, gy, gz
-
