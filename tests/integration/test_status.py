@@ -94,3 +94,119 @@ def test_kernels_run_without_the_jit():
     plain = np.array(json.loads(out.stdout))
     compiled = run(["duration_s=0.2"]).rows[-1]
     np.testing.assert_allclose(plain, compiled, rtol=1e-12, atol=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------
+# statuses decided in the loop, on the worlds a new user meets
+
+
+def world_run(generator, seed=0, **changes):
+    from quadfield.scenario.loader import scenario_from_dict
+    from quadfield.world import generators
+
+    data = generators.world_to_scenario_dict(generators.generate(generator, seed), duration_s=60.0)
+    data.update(changes)
+    return quadfield.simulate(scenario_from_dict(data, generator))
+
+
+@pytest.mark.slow
+def test_a_collision_takes_priority_over_the_divergence_after_it():
+    """A laser-fed forest run touches a tree at 16.3 s, then its state blows up: collided,
+    and stopped_by says what stopped it."""
+    res = world_run("poisson_forest", seed=3, sensing="laser")
+    m = res.metrics
+    assert m["status"] == "collided"
+    assert m["collision_time_s"] == pytest.approx(16.313, abs=1e-3)
+    assert "touched an obstacle" in m["status_reason"]
+    assert m["stopped_by"] is not None and "divergence_m" in m["stopped_by"]
+    assert m["end_time_s"] > m["collision_time_s"]
+    # the first stored rho <= 0 is within an output step of the collision time
+    first = res.t[np.argmax(res.rho <= 0)]
+    assert first - 0.01 <= m["collision_time_s"] <= first
+
+
+def test_the_concave_trap_is_trapped_not_completed():
+    res = world_run("concave_trap")
+    m = res.metrics
+    assert m["status"] == "trapped"
+    assert "no progress toward the goal" in m["status_reason"]
+    assert m["final_position_error_m"] > 4.0
+    window = res.scenario.limits.progress_window_s
+    # stopped at a whole window, the distance to the goal no better than a window before
+    assert m["end_time_s"] / window == pytest.approx(round(m["end_time_s"] / window))
+    dist = np.linalg.norm(res.position_m - np.array(res.scenario.goal.position_m), axis=1)
+    before = res.t <= m["end_time_s"] - window
+    assert dist[before].min() - dist.min() < res.scenario.limits.min_progress_m
+
+
+def test_the_progress_window_can_be_widened_or_switched_off():
+    off = world_run("concave_trap", limits={"progress_window_s": 0.0})
+    assert off.metrics["status"] == "completed"  # oscillating in front of the trap to the end
+    assert off.metrics["end_time_s"] == 60.0
+
+
+@pytest.mark.slow
+def test_a_violent_forest_run_is_implausible_and_says_which_limit():
+    res = world_run("poisson_forest", seed=3)
+    m = res.metrics
+    assert m["status"] == "implausible"
+    assert "beyond limits.max_thrust_N" in m["status_reason"]
+    # the reason's time is the first stored sample past the limit (to an output step)
+    thrust_limit = res.scenario.limits.max_thrust_to_weight * 0.64 * 9.81
+    first = res.t[np.argmax(res.U1 > thrust_limit)]
+    t_reason = float(m["status_reason"].rsplit("t = ", 1)[1].split()[0])
+    assert first - 0.01 <= t_reason <= first + 1e-9
+    # raising the limits lets it run on: the same path up to then
+    loose = world_run(
+        "poisson_forest",
+        seed=3,
+        limits={"max_thrust_to_weight": 1e6, "max_speed_mps": 1e6, "max_rate_radps": 1e6,
+                "max_tilt_rad": 3.14159, "progress_window_s": 0.0},
+    )  # fmt: skip
+    assert loose.metrics["status"] != "implausible"
+    n = min(len(res.t), len(loose.t))
+    np.testing.assert_array_equal(res.rows[:n], loose.rows[:n])
+
+
+@pytest.mark.parametrize("limit, value, text", [
+    ("max_speed_mps", 0.5, "speed"),
+    ("max_tilt_rad", 0.02, "tilt"),
+    ("max_thrust_to_weight", 1.0001, "thrust"),
+    ("max_rate_radps", 0.05, "body rate"),
+])  # fmt: skip
+def test_each_plausibility_limit_flags_the_run(limit, value, text):
+    res = run([f"limits.{limit}={value}"])
+    m = res.metrics
+    assert m["status"] == "implausible"
+    assert m["status_reason"].startswith(text) and f"limits.{limit.replace('_to_weight', '_N')}" in m["status_reason"]
+    assert m["end_time_s"] == 60.0  # a flag: the run goes on
+    assert m["stopped_by"] is None
+
+
+@pytest.mark.parametrize("name", ["report-sim1", "report-sim2", "report-sim3", "report-sim1-figures"])
+@pytest.mark.parametrize("plant", ["model", "chain"])
+def test_the_report_runs_complete(name, plant):
+    m = run([], name=name, plant=plant).metrics
+    assert m["status"] == "completed"
+    assert m["status_reason"] is None and m["stopped_by"] is None
+
+
+def test_the_figures_gain_set_on_sim3_is_flagged_implausible():
+    """Sim 3 with the gain set of the report's plots flies past 900 m/s with thrusts above
+    1 kN on a 0.64 kg vehicle: flagged at the first crossing, flown to the end."""
+    m = run([], name="report-sim3-figures").metrics
+    assert m["status"] == "implausible"
+    assert m["end_time_s"] == 60.0
+    assert m["max_speed_mps"] > 500
+
+
+def test_singular_says_which_guard_with_its_value_and_time():
+    res = run(["limits.min_cos=0.9999", "duration_s=10"])
+    m = res.metrics
+    assert m["status"] == "singular"
+    reason = m["status_reason"]
+    assert "limits.min_cos" in reason and "cos(" in reason
+    t_reason = float(reason.rsplit("t = ", 1)[1].split()[0])
+    assert t_reason == pytest.approx(m["end_time_s"])
+    value = float(reason.split("= ", 1)[1].split()[0])
+    assert abs(value) <= 0.9999
