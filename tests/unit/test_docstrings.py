@@ -6,8 +6,13 @@ are checked once, where they live. Compiled kernels (numba dispatchers) count as
 their docstring is the Python function's. Fields of NamedTuples, dataclasses and pydantic
 models are attributes, not callables, and need none.
 
-The numerics modules (model, control, navigation, world, sim) also state units or shapes: each
-public function's docstring mentions at least one unit or shape marker (``UNIT_MARKERS``).
+The numerics modules (model, control, navigation, sensors, world, sim) also state units or
+shapes: each public function's docstring names at least one unit or array shape
+(``names_unit_or_shape``). A unit is a unit symbol where it can only be one: in parentheses
+(``(m)``, ``(N, world frame)``), after a number (``0.5 m``), after "in" (``in N``), or a symbol
+no word contains (``kg``, ``rad``, ``m/s``, ``SI``). A shape is the word "shape" or a
+tuple of sizes with a comma (``(4,)``, ``(n, 3)``, ``(4, 4)``). An equation number (``eq. (4)``,
+``(4)``) or a derivative order (``x^(4)``) is neither.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import dataclasses
 import importlib
 import inspect
 import pkgutil
+import re
 from collections.abc import Iterator
 from types import ModuleType
 from typing import Any
@@ -29,31 +35,32 @@ NUMERICS = (
     "quadfield.model",
     "quadfield.control",
     "quadfield.navigation",
+    "quadfield.sensors",
     "quadfield.world",
     "quadfield.sim",
 )
 """Packages whose public functions must name a unit or a shape."""
 
-UNIT_MARKERS = (
-    "(m",
-    "m/s",
-    "rad",
-    " N",
-    "(N",
-    "(0",
-    "(s)",
-    " s)",
-    "kg",
-    "shape",
-    "(n",
-    "(4",
-    "(3",
-    "(14",
-    "(8",
-    "1/m",
-    "SI",
+_SYMBOL = r"(?:m|s|N|rad|kg)"
+UNIT_PATTERN = re.compile(
+    r"(?<![\w/^])(?:kg|rad|Hz|m/s|rad/s|N/s|N m|1/m|1/s|m\^\d)(?!\w)"  # never part of a word
+    rf"|(?<!\w)\({_SYMBOL}(?=[\s),;/^])"  # in parentheses: (m), (s), (N, ...), (m/s^2)
+    rf"|\d\s{_SYMBOL}(?!\w)"  # after a number: 0.5 m, 10 s
+    rf"|\bin\s{_SYMBOL}(?!\w)"  # after "in": U1 in N
+    r"|\bSI\b"
 )
-"""Any one of these in a docstring is enough: it names a unit or an array shape."""
+"""A unit symbol where it can only be a unit."""
+
+_DIM = r"(?:\d+|[nN](?:_\w+)?|k|[A-Z]{2}[A-Z0-9_]*)"
+_DIM_EXPR = rf"{_DIM}(?:\s*[*+]\s*{_DIM})*"
+SHAPE_PATTERN = re.compile(rf"\(\s*{_DIM_EXPR}\s*,(?:\s*{_DIM_EXPR}\s*,?)*\s*\)|\bshapes?\b")
+"""An array shape: a tuple of sizes (integers, ``n``/``N``-names, ``k``, upper-case constants
+such as ``ROW``) with a comma, or the word "shape"."""
+
+
+def names_unit_or_shape(doc: str) -> bool:
+    """Whether the docstring names a unit or an array shape (see the module docstring)."""
+    return bool(UNIT_PATTERN.search(doc) or SHAPE_PATTERN.search(doc))
 
 
 def _walk() -> tuple[list[ModuleType], list[str]]:
@@ -161,7 +168,19 @@ def test_every_module_imports():
 
 def test_walk_sees_the_package():
     names = {m.__name__ for m in MODULES}
-    assert {"quadfield.sim.loop", "quadfield.model.dynamics", "quadfield.cli"} <= names
+    loop = {
+        f"quadfield.sim.{name}"
+        for name in (
+            "stages",
+            "closed_loop",
+            "driver",
+            "integrators",
+            "compile",
+            "status",
+            "simulation",
+        )
+    }
+    assert loop | {"quadfield.model.dynamics", "quadfield.sensors.laser", "quadfield.cli"} <= names
     kernels = [obj for m in MODULES for _, obj in _public(m) if isinstance(obj, CPUDispatcher)]
     assert kernels, "no numba dispatcher found: the walk misses the compiled kernels"
 
@@ -196,22 +215,65 @@ def test_numerics_docstrings_name_units_or_shapes():
     functions = list(_numerics_functions())
     assert functions, "no numerics function found"
     silent = sorted(
-        name
-        for name, obj in functions
-        if _doc(obj) and not any(m in _doc(obj) for m in UNIT_MARKERS)
+        name for name, obj in functions if _doc(obj) and not names_unit_or_shape(_doc(obj))
     )
     assert not silent, (
         f"{len(silent)} numerics functions whose docstring names no unit or shape "
-        f"(any of {', '.join(repr(m) for m in UNIT_MARKERS)}):\n" + "\n".join(silent)
+        "(a unit symbol in parentheses, after a number or 'in'; kg, rad, m/s, SI; a shape such "
+        "as (n, 3)):\n" + "\n".join(silent)
     )
 
 
 @pytest.mark.parametrize(
-    ("doc", "ok"),
-    [("Mass in kg.", True), ("(4,) rotor forces.", True), ("Does things.", False)],
+    "doc",
+    [
+        "Mass in kg.",
+        "Thrust U1 (N).",
+        "The clearance (m), negative inside.",
+        "Position (m, world frame) and speed (m/s).",
+        "Acceleration (m/s^2).",
+        "Time of the stop (s).",
+        "Yaw angle in rad.",
+        "Body rates p, q, r (rad/s).",
+        "The guard on U1 in N.",
+        "A step of 0.001 s.",
+        "Every quantity in SI units.",
+        "Curvature (1/m).",
+        "Returns (4,) rotor forces.",
+        "Outputs (4, 4): x, y, z, psi and their derivatives.",
+        "Ray directions (n, 3) in the body frame.",
+        "The rows (n_out, N_COLUMNS).",
+        "Directions, shape (horizontal_rays * vertical_rays, 3).",
+        "The log (k, 7 + n_rays).",
+        "The state (14,).",
+        "An array of shape (n,).",
+    ],
 )
-def test_unit_rule_itself(doc, ok):
-    assert any(m in doc for m in UNIT_MARKERS) is ok
+def test_unit_rule_accepts_units_and_shapes(doc):
+    assert names_unit_or_shape(doc)
+
+
+@pytest.mark.parametrize(
+    "doc",
+    [
+        "Does things.",
+        "The model of eq. (4).",
+        "Eq. (4) as printed in the report.",
+        "The field command of eqs. (32)–(33).",
+        "Tracking law (eq. 21).",
+        "The inverse of (3), exact.",
+        "The chain integrates x^(4) = v.",
+        "The goal (x, y, z, psi).",
+        "The inputs (U1, U2, U3, U4) of the forces.",
+        "The gradient of the radius.",
+        "Replaces NaN by None.",
+        "Each value(s) once.",
+        "Fresh work arrays on n states.",
+        "The model m g in hover.",
+    ],
+)
+def test_unit_rule_refuses_equation_numbers_and_words(doc):
+    assert not names_unit_or_shape(doc)
 
 
 def test_checker_reads_kernels_and_ignores_generated_docs():
