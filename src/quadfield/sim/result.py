@@ -69,6 +69,10 @@ class Result:
             raise AttributeError(f"Result has no signal {name!r}; signals: {TRAJECTORY_COLUMNS}")
         return self.rows[:, index]
 
+    def __dir__(self) -> list[str]:
+        """The attributes, the signals among them (``result.x``, ``result.rho`` ...)."""
+        return sorted({*super().__dir__(), *TRAJECTORY_COLUMNS})
+
     def signal(self, name: str) -> np.ndarray:
         """The signal ``name`` (a trajectory column) as an (n,) array in SI units."""
         return self.__getattr__(name)
