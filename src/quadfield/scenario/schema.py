@@ -7,6 +7,7 @@ vehicle, start and goal, gains, obstacles, sensing, guidance, duration and steps
 from __future__ import annotations
 
 import math
+from enum import StrEnum
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, create_model, model_validator
@@ -21,6 +22,24 @@ Positive = Annotated[float, Field(gt=0, strict=True)]
 NonNegative = Annotated[float, Field(ge=0, strict=True)]
 Yaw = Annotated[float, Field(ge=-100.0, le=100.0, strict=True)]
 """A yaw angle (rad); within +-100 rad so that wrapping stays exact."""
+
+
+class Sensing(StrEnum):
+    """How the guidance perceives obstacles."""
+
+    EXACT = "exact"
+    """The world's exact signed distances."""
+    LASER = "laser"
+    """The body-mounted laser scanner (``[laser]``)."""
+
+
+class Guidance(StrEnum):
+    """What commands the controller."""
+
+    FIELD = "field"
+    """The artificial potential field (eqs. 32–33)."""
+    TRACKING = "tracking"
+    """Tracking of a reference (eq. 21, ``[tracking]``)."""
 
 
 class Strict(BaseModel):
@@ -241,8 +260,8 @@ class Scenario(Strict):
     duration_s: Positive = 60.0
     dt_s: Positive = 1e-3
     output_dt_s: Positive = 1e-2
-    sensing: Literal["exact", "laser"] = "exact"
-    guidance: Literal["field", "tracking"] = "field"
+    sensing: Sensing = Sensing.EXACT
+    guidance: Guidance = Guidance.FIELD
     vehicle: Vehicle = Vehicle()
     start: Pose
     goal: Pose
