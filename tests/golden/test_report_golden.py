@@ -5,7 +5,8 @@
    unintended change of the results.
 2. Truth independent of this code: values read off the report's own figures (design §5.5), which
    the ``figures`` gain set must redraw (fig. 6 and fig. 11 of Sim 1); the closed-form yaw
-   response; the symmetry x(t) = y(t) of Sim 2; Sim 1 passing the cylinder.
+   response; the symmetry x(t) = y(t) of Sim 2 and its path dipping under the sphere; Sim 1
+   passing the cylinder.
 """
 
 from __future__ import annotations
@@ -155,8 +156,9 @@ def test_sim2_is_symmetric(name):
     assert np.max(res.x) > 6.5  # and it flies, rather than trivially staying at 0
 
 
-def test_sim2_goes_over_the_sphere(runs):
-    """The sphere's centre (4, 4, 8) is above the straight path: the path dips below it."""
+def test_sim2_dips_under_the_sphere(runs):
+    """The sphere's centre (4, 4, 8) lies 1 m above the straight path at z = 7 m, so the
+    repulsion pushes the path down: near the sphere's vertical axis it stays below 7 m."""
     res = runs["report-sim2"]
     near = np.hypot(res.x - 4.0, res.y - 4.0) < 0.5
     assert near.any()
