@@ -1,5 +1,6 @@
 # quadfield: `make demo` reproduces the report into out/, `make test` runs the whole suite.
-# Both create .venv and install everything they need on first use.
+# Both create .venv and install everything they need on first use. `make clean` removes the
+# outputs and this checkout's kernel cache (other checkouts' are left).
 
 PYTHON ?= python3
 VENV := .venv
@@ -17,16 +18,19 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev]'
 	@touch $(STAMP)
 
+# After installing, compile every loop the commands fly into the kernel cache (two processes;
+# a stamp in the cache folder makes it a no-op until the source, numba or Python change).
 setup: $(STAMP)
+	@$(PY) -m quadfield.sim.warmup || echo "warning: the kernel cache is not filled: the first runs compile"
 
 demo: setup
-	$(VENV)/bin/quadfield paper --out out/paper
-	$(VENV)/bin/quadfield run report-sim1 --out out/report-sim1
+	$(VENV)/bin/quadfield paper --out out/paper --force
+	$(VENV)/bin/quadfield run report-sim1 --out out/report-sim1 --force
 
 test: setup
 	$(PY) -m pytest -n 2 --dist loadfile -q
 
-lint: setup
+lint: $(STAMP)
 	$(VENV)/bin/ruff format --check src tests benchmarks
 	$(VENV)/bin/ruff check src tests benchmarks
 	$(VENV)/bin/mypy
@@ -37,4 +41,5 @@ bench: setup
 clean:
 	rm -rf out .pytest_cache .ruff_cache .mypy_cache
 	find src -name "*.nbi" -delete -o -name "*.nbc" -delete
-	rm -rf "$${XDG_CACHE_HOME:-$$HOME/.cache}/quadfield"
+	@folder="$$($(if $(wildcard $(PY)),$(PY),$(PYTHON)) src/quadfield/_jit_cache.py --checkout-folder)" \
+		&& [ -n "$$folder" ] && echo "rm -rf $$folder" && rm -rf "$$folder"

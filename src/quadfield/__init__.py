@@ -9,7 +9,7 @@ The public API::
     quadfield.plot_xy(result)
 """
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from quadfield import _jit_cache
 from quadfield._lazy import lazy_exports
@@ -29,8 +29,9 @@ if TYPE_CHECKING:
         plot_xy,
         plot_xz_yz,
     )
+    from quadfield.viz.view3d import plot_3d
 
-__version__ = "0.1.0"
+    __version__: str
 
 _PLOTS = (
     "plot_clearance",
@@ -52,12 +53,47 @@ _HOMES = {
     "VehicleParams": "quadfield.vehicles",
     "load_preset": "quadfield.vehicles",
     **dict.fromkeys(_PLOTS, "quadfield.viz.figures"),
+    "plot_3d": "quadfield.viz.view3d",
 }
 """Where each public name lives. They are imported on first use, so ``import quadfield`` (and
 the command line) starts without loading the compiler, the validation or matplotlib."""
 
 
-__getattr__, __dir__ = lazy_exports(globals(), _HOMES)
+_lazy_getattr, _lazy_dir = lazy_exports(globals(), _HOMES)
+
+
+def _package_version() -> str:
+    """The installed distribution's version (its metadata); from ``pyproject.toml`` beside
+    the source tree when it was never installed."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("quadfield")
+    except PackageNotFoundError:
+        import tomllib
+        from pathlib import Path
+
+        pyproject = Path(__file__).resolve().parents[2] / "pyproject.toml"
+        try:
+            project = tomllib.loads(pyproject.read_text())["project"]
+        except (OSError, KeyError, tomllib.TOMLDecodeError):
+            project = {}
+        return str(project["version"]) if project.get("name") == "quadfield" else "0+unknown"
+
+
+def __getattr__(name: str) -> Any:
+    """The public names on first use; ``__version__`` read from the package metadata then
+    (importing ``importlib.metadata`` costs more than the rest of ``import quadfield``)."""
+    if name == "__version__":
+        value = globals()["__version__"] = _package_version()
+        return value
+    return _lazy_getattr(name)
+
+
+def __dir__() -> list[str]:
+    """The module's names, the public names not imported yet and ``__version__``."""
+    return sorted({*_lazy_dir(), "__version__"})
+
 
 __all__ = [
     "InputError",
@@ -68,6 +104,7 @@ __all__ = [
     "builtin_names",
     "load_preset",
     "load_scenario",
+    "plot_3d",
     "plot_clearance",
     "plot_outputs",
     "plot_scan_polar",

@@ -50,13 +50,9 @@ def _print_version(value: bool) -> None:
     """``--version``: print ``quadfield <version>`` from the package metadata and exit 0."""
     if not value:
         return
-    from importlib.metadata import PackageNotFoundError, version
+    import quadfield
 
-    try:
-        number = version("quadfield")
-    except PackageNotFoundError:  # run from a source tree that was never installed
-        from quadfield import __version__ as number
-    _say(f"quadfield {number}")
+    _say(f"quadfield {quadfield.__version__}")
     raise typer.Exit()
 
 
@@ -72,10 +68,38 @@ def _options(
     """Quadrotor navigation: feedback linearization and artificial potential fields."""
 
 
-def _prepare_out(out: Path) -> None:
-    """Refuse an output folder that cannot be one, before any work is done."""
+def _check_out(out: Path, force: bool, writes: str) -> None:
+    """Refuse, before any work and without creating anything, an output folder that cannot
+    be one, that cannot be written, or that holds files already (unless ``force``: then the
+    files the command writes are replaced and the others left). ``writes`` says what the
+    command writes, for the message."""
+    if out.is_symlink() and not out.exists():
+        raise InputError("--out", None, f"'{out}' is a symbolic link to nothing")
     if out.exists() and not out.is_dir():
         raise InputError("--out", None, f"'{out}' exists and is not a folder")
+    if not out.is_dir():
+        return
+    try:
+        taken = next(os.scandir(out), None) is not None
+    except OSError as exc:
+        raise InputError("--out", None, f"cannot read '{out}': {exc.strerror}") from None
+    if taken and not force:
+        raise InputError(
+            "--out",
+            None,
+            f"'{out}' exists and is not empty: choose another folder, or give --force to "
+            f"replace {writes} there (other files are left)",
+        )
+    probe = out / f".quadfield-write-test-{os.getpid()}"
+    try:  # a real write: permissions, a read-only file system, a folder one cannot enter
+        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+        probe.unlink()
+    except OSError as exc:
+        raise InputError("--out", None, f"cannot write into '{out}': {exc.strerror}") from None
+
+
+def _make_out(out: Path) -> None:
+    """Create the output folder (and its parents); one-line InputError when it cannot be."""
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -104,21 +128,41 @@ def run(
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/run"),
     set_: SetOption = None,
     figures: Annotated[bool, typer.Option(help="Write the PNG figures.")] = True,
+    view_3d: Annotated[
+        bool, typer.Option("--3d", help="Also draw view_3d.png: path and obstacles in 3D.")
+    ] = False,
+    force: Annotated[
+        bool,
+        typer.Option(
+            "--force", help="Write into a non-empty --out, replacing the files run writes."
+        ),
+    ] = False,
 ) -> None:
     """Run one scenario: writes metrics.json, trajectory.csv and figures into --out."""
+    try:
+        if view_3d and not figures:
+            raise InputError("--3d", None, "draws a figure: give --3d or --no-figures, not both")
+        _check_out(out, force, "metrics.json, trajectory.csv and the figures")
+    except InputError as exc:
+        _fail(exc)
     from quadfield.viz.background import FigureWorker
 
     # First thing: the worker imports matplotlib while this process imports the compiler.
     worker = FigureWorker() if figures else None
     try:
-        _run(scenario, plant, out, set_ or [], worker)
+        _run(scenario, plant, out, set_ or [], worker, view_3d)
     finally:  # never leave a worker behind, however the command ends (Ctrl-C included)
         if worker:
             worker.close()
 
 
 def _run(
-    scenario: str, plant: str, out: Path, sets: list[str], worker: FigureWorker | None
+    scenario: str,
+    plant: str,
+    out: Path,
+    sets: list[str],
+    worker: FigureWorker | None,
+    view_3d: bool,
 ) -> None:
     from quadfield.scenario.loader import load_scenario
     from quadfield.sim.simulation import simulate
@@ -130,12 +174,12 @@ def _run(
                 "--plant", None, f"unknown plant {plant!r}; use one of: {', '.join(PLANTS)}"
             )
         sc = load_scenario(scenario, sets)
-        _prepare_out(out)
+        _make_out(out)
     except InputError as exc:
         _fail(exc)
     result = simulate(sc, plant)
     if worker:
-        worker.start_drawing(result, out)
+        worker.start_drawing(result, out, view_3d=view_3d)
     written = [result.write_metrics(out / "metrics.json"), result.to_csv(out / "trajectory.csv")]
     if worker:
         try:
@@ -148,14 +192,30 @@ def _run(
     _print_metrics(result.metrics, f"{sc.name} ({plant})")
     for path in written:
         _say(f"wrote {path}")
-    if result.metrics["status"] in ("singular", "diverged"):
-        err_console.print(
-            Text.assemble(
-                ("warning:", "yellow"),
-                f" the run stopped early at t = {result.metrics['end_time_s']:.3f} s "
-                f"({result.metrics['status']}); outputs up to then were written.",
-            )
+    warning = _status_warning(result.metrics)
+    if warning is not None:
+        err_console.print(Text.assemble(("warning:", "yellow"), f" {warning}"), soft_wrap=True)
+
+
+def _status_warning(metrics: dict) -> str | None:
+    """What ``run`` says after ``warning:`` when a run's ``status`` is not "completed": the
+    status, what decided it (``status_reason``, with its time in s) and, when the run stopped
+    before its duration, what stopped it (``stopped_by``); None for a completed run."""
+    status = metrics["status"]
+    if status == "completed":
+        return None
+    reason, stopped_by = metrics.get("status_reason"), metrics.get("stopped_by")
+    parts = [f"{status}: {reason}" if reason else str(status)]
+    if stopped_by is None:
+        parts.append("the outputs were written")
+    else:
+        parts.append(
+            "the run stopped early there"
+            if stopped_by == reason
+            else f"the run stopped early: {stopped_by}"
         )
+        parts.append("outputs up to then were written")
+    return "; ".join(parts)
 
 
 def _print_metrics(metrics: dict, title: str) -> None:
@@ -171,16 +231,23 @@ def _print_metrics(metrics: dict, title: str) -> None:
 @app.command()
 def paper(
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/paper"),
+    force: Annotated[
+        bool,
+        typer.Option(
+            "--force", help="Write into a non-empty --out, replacing the files paper writes."
+        ),
+    ] = False,
 ) -> None:
     """Reproduce the report's MATLAB part: Sim 1–3 on both plants, the k_a study, figures, report.md."""
+    try:
+        _check_out(out, force, "the figures, metrics.json and report.md")
+        _make_out(out)
+    except InputError as exc:
+        _fail(exc)
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from quadfield import paper as reproduction
 
-    try:
-        _prepare_out(out)
-    except InputError as exc:
-        _fail(exc)
     plan = reproduction.planned_runs()
     with Progress(
         TextColumn("[bold]{task.description}"),
