@@ -120,7 +120,8 @@ class Scratch(NamedTuple):
 
 
 def scratch(n_rays: int) -> Scratch:
-    """Fresh scratch arrays for a run whose laser has ``n_rays`` rays (1 without a laser)."""
+    """Fresh scratch arrays (shapes as ``Scratch``) for a run whose laser has ``n_rays`` rays
+    (1 without a laser); the held scan estimate starts at no return (inf m)."""
     s = Scratch(
         np.zeros((4, 4)),
         np.zeros((4, 5)),
@@ -147,7 +148,8 @@ STAGE_FIELDS = ("sensor", "planner", "filter", "controller", "allocation", "plan
 
 
 def stage_classes(spec: RunSpec) -> tuple[type, ...]:
-    """The record class of each stage of ``spec`` (``STAGE_FIELDS`` order)."""
+    """The record class of each stage of ``spec``, a tuple of shape (6,) in ``STAGE_FIELDS``
+    order."""
     return tuple(type(getattr(spec, name)) for name in STAGE_FIELDS)
 
 

@@ -69,7 +69,8 @@ class CompiledRun(NamedTuple):
 
 
 def as_plant(plant: Any) -> Plant:
-    """``plant`` ("model", "chain" or a ``Plant``) as a ``Plant``; InputError otherwise."""
+    """``plant`` ("model", "chain" or a ``Plant``) as a ``Plant`` (its state: 14 entries, SI);
+    InputError otherwise."""
     try:
         return Plant(plant)
     except ValueError:
@@ -108,8 +109,8 @@ def loop_config(scenario: Scenario, vp: Any) -> LoopConfig:
 
 
 def laser_sensor(scenario: Scenario) -> tuple[LaserSensor, int]:
-    """The scanner record (its own random generator, seeded by ``laser.seed``) and the number
-    of scans its log keeps."""
+    """The scanner record (ray directions (n_rays, 3), ranges in m, its own random generator
+    seeded by ``laser.seed``) and the number of scans its log keeps."""
     las = scenario.laser
     scan_every = max(1, round(1.0 / (las.rate_hz * scenario.dt_s)))
     n_scans = scenario.duration_s / (scan_every * scenario.dt_s) + 1
@@ -159,7 +160,7 @@ def initial_state(scenario: Scenario, plant: Plant, vp: Any) -> np.ndarray:
 def compile_run(scenario: Scenario, plant: Any = Plant.MODEL) -> CompiledRun:
     """The run of ``scenario`` on ``plant``: validated (a scenario derived without validation
     is validated here, refused like ``load_scenario`` refuses it), every stage chosen, every
-    buffer allocated. Raises InputError."""
+    buffer allocated (rows (n_out, 25), SI). Raises InputError."""
     plant = as_plant(plant)
     scenario = checked(scenario)
     where = f"scenario '{scenario.name}'"

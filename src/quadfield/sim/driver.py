@@ -80,8 +80,8 @@ class Outputs(NamedTuple):
 
 
 def borrow_tree(value: Any) -> Any:
-    """``value`` with every array in it (through nested records) borrowed (``sim.borrow``);
-    other values unchanged. Called from Python it returns ``value`` itself."""
+    """``value`` with every array in it (any shape, through nested records) borrowed
+    (``sim.borrow``); other values unchanged. Called from Python it returns ``value`` itself."""
     return value
 
 
@@ -230,8 +230,9 @@ class RunEnd(NamedTuple):
 
 
 def drive(spec, x0, scr, out) -> tuple:
-    """The loop of ``run_loop`` for the stages of ``spec`` (assembled once per combination of
-    stage records; compiled as one function). Returns the fields of ``RunEnd``."""
+    """The loop of ``run_loop`` for the stages of ``spec`` from ``x0`` (14,) (assembled once per
+    combination of stage records; compiled as one function). Returns the fields of ``RunEnd``
+    (times in s)."""
     return assemble_driver(stage_classes(spec))(spec, x0, scr, out)
 
 

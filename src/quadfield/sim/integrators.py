@@ -15,7 +15,7 @@ from numba import njit
 
 
 class Rk4Work(NamedTuple):
-    """Work arrays of ``rk4_step`` for n states."""
+    """Work arrays of the RK4 step for n states."""
 
     K: np.ndarray
     """(4, n) the slopes k1..k4."""
@@ -26,7 +26,7 @@ class Rk4Work(NamedTuple):
 
 
 def rk4_work(n: int) -> Rk4Work:
-    """Fresh work arrays for ``rk4_step`` on n states."""
+    """Fresh work arrays for the RK4 step on n states: K (4, n), xs (n,), deriv (n,)."""
     return Rk4Work(np.zeros((4, n)), np.zeros(n), np.zeros(n))
 
 

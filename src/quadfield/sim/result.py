@@ -103,7 +103,8 @@ class Result:
 
 
 def json_safe(value: Any) -> Any:
-    """``value`` with every non-finite float (inf, NaN) replaced by None, recursively."""
+    """``value`` (any nesting of dicts, lists and tuples; numbers in SI units) with every
+    non-finite float (inf, NaN) replaced by None, recursively."""
     if isinstance(value, dict):
         return {k: json_safe(v) for k, v in value.items()}
     if isinstance(value, list | tuple):

@@ -49,7 +49,8 @@ class HeldInputs(NamedTuple):
 
 
 def held_derivative(system, t, x, out, first) -> int:
-    """d/dt of the 12 plant states (``model.state`` layout) under held inputs; always 0."""
+    """d/dt of the 12 plant states (12,) (``model.state`` layout, SI) under held inputs (N)
+    into ``out`` (12,) at ``t`` (s); returns 0 (no failure)."""
     tr = attitude_trig(x[S.PHI], x[S.THETA], x[S.PSI])
     plant_derivative_trig(x, tr, system.U1, system.U2, system.U3, system.U4, system.vp, out)
     return 0

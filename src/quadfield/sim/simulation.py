@@ -17,7 +17,8 @@ def simulate(scenario: Scenario, plant: Plant | str = Plant.MODEL) -> Result:
 
     ``plant``: "model" (eq. 4 driven by the feedback-linearizing controller) or "chain" (the
     ideal integrator chains x^(4) = v, psi'' = v4 of the report's fig. 6). Both use the same
-    guidance law. Only output steps are stored (every ``output_dt_s``). A scenario derived
+    guidance law. Only output steps are stored (every ``output_dt_s``, in s; rows (n, 25) in
+    SI units, see ``Result``). A scenario derived
     without validation (``model_copy``, ``model_construct``) is validated first and refused
     with the message ``load_scenario`` gives (``InputError``).
     """
@@ -27,7 +28,8 @@ def simulate(scenario: Scenario, plant: Plant | str = Plant.MODEL) -> Result:
 
 
 def result_of(run: Any, end: RunEnd) -> Result:
-    """The Result of a compiled run (``sim.compile.CompiledRun``) that ended with ``end``."""
+    """The Result of a compiled run (``sim.compile.CompiledRun``) that ended with ``end``:
+    its first ``end.n_rows`` rows (n, 25) in SI units and the metrics."""
     out, sc = run.outputs, run.scenario
     rows = out.rows[: end.n_rows]
     metrics = compute_metrics(out.metrics, rows, end, sc.goal, sc.tolerances.goal_m)
