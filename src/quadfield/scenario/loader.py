@@ -17,11 +17,11 @@ from quadfield.scenario.checks import ScenarioCheckError
 from quadfield.scenario.schema import Scenario
 
 FIGURES_GAINS = {"k_a": 5.0, "k_r": 8.0, "k_y": 5.0, "k_psi": 40.0}
-"""The gain set that reproduces the report's plots (SPEC §5); the rest as the table."""
+"""The gain set that reproduces the report's plots (design §5.5); the rest as the table."""
 _DERIVED = {
     f"report-sim{i}-figures": (
         f"report-sim{i}",
-        "the gain set that drew the report's plots (k_a 5, k_r 8, k_y 5, k_psi 40; SPEC §5)",
+        "the gain set that drew the report's plots (k_a 5, k_r 8, k_y 5, k_psi 40; docs/design.md §5.5)",
     )
     for i in (1, 2, 3)
 }
@@ -134,7 +134,7 @@ AUTHORS_LASER = {
     "rate_hz": 10.0,
     "noise_std_m": 0.005,
 }
-"""The report authors' Gazebo laser (SPEC §6): 45 x 90 rays over 2 pi x pi, 1-4 m, 10 Hz."""
+"""The report authors' Gazebo laser (design §6): 45 x 90 rays over 2 pi x pi, 1-4 m, 10 Hz."""
 
 
 def _location(raw_loc: list[Any]) -> str:

@@ -70,7 +70,7 @@ class Vehicle(VehicleOverrides):  # type: ignore[misc,valid-type]
 
 
 class Gains(Strict):
-    """Potential-field and damping gains (report §5 table; SPEC §4 names)."""
+    """Potential-field and damping gains (report §5 table; design §4 names)."""
 
     k_a: NonNegative = 3.0
     k_r: NonNegative = 5.0
@@ -142,7 +142,7 @@ Obstacle = Annotated[Sphere | Cylinder | Box | HalfSpace | Capsule, Field(discri
 class Laser(Strict):
     """The body-mounted laser scanner (used when ``sensing = "laser"``).
 
-    ``preset = "authors"`` starts from the report authors' Gazebo sensor (SPEC §6): a block of
+    ``preset = "authors"`` starts from the report authors' Gazebo sensor (design §6): a block of
     45 x 90 rays over 2 pi x pi, range 1-4 m, 10 Hz, noise 0.005 m; any key given overrides it.
     """
 

@@ -1,4 +1,4 @@
-"""The result of a run: named signals (one row per output step) and SPEC §8 metrics."""
+"""The result of a run: named signals (one row per output step) and design §8 metrics."""
 
 from __future__ import annotations
 
@@ -46,7 +46,7 @@ class ScanLog:
 class Result:
     """One run. Signals are attributes named as the trajectory columns (``result.t``,
     ``result.x`` ... ``result.rho``; see ``sim.signals.TRAJECTORY_COLUMNS`` for units), each a
-    (n,) array over the output steps. ``metrics`` holds the SPEC §8 names.
+    (n,) array over the output steps. ``metrics`` holds the design §8 names.
     """
 
     scenario: Any
@@ -56,7 +56,7 @@ class Result:
     rows: np.ndarray
     """(n, len(TRAJECTORY_COLUMNS)) every stored signal, one row per output step."""
     metrics: dict[str, Any]
-    """SPEC §8 metrics (plus a few extras, see ``sim.metrics``)."""
+    """design §8 metrics (plus a few extras, see ``sim.metrics``)."""
     scans: ScanLog | None = None
     """The logged laser scans (decimated), None with exact sensing."""
     world: tuple[np.ndarray, np.ndarray] | None = None
@@ -97,7 +97,7 @@ class Result:
         return json.dumps(json_safe(self.metrics), indent=2) + "\n"
 
     def write_metrics(self, path: str | Path) -> Path:
-        """Write ``metrics.json`` (SI units, SPEC §8 names) atomically. Returns the path."""
+        """Write ``metrics.json`` (SI units, design §8 names) atomically. Returns the path."""
         text = self.metrics_json()
         return atomic_write(Path(path), lambda f: f.write(text), binary=False)
 
