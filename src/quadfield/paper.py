@@ -302,13 +302,19 @@ def report_markdown(runs: PaperRuns, design: str = DESIGN_DOC) -> str:
         if plant != "model" or m["max_speed_mps"] <= VIOLENT_SPEED_MPS:
             continue
         kick = res.scenario.gains.k_r / max(m["min_clearance_m"], 1e-9) ** 3
+        status = ""
+        if m["status"] != "completed" and m["status_reason"]:
+            status = (
+                f" Its status is `{m['status']}`: {m['status_reason']} "
+                f"([design §12]({design}#s12))."
+            )
         lines += [
             "",
             f"**{name}** reaches {m['max_speed_mps']:.3g} m/s after passing {m['min_clearance_m']:.3g} m "
             "from an inflated obstacle: Khatib's repulsion grows like 1/ρ³ and is used as the desired "
             f"snap, so a close pass gives a huge snap impulse (k_r/ρ³ ≈ {kick:.2g} m/s⁴ here) that "
             "flings the vehicle away before the attraction brings it back. This is the field law as "
-            "printed; model and chain drift apart more on such a run (below).",
+            "printed; model and chain drift apart more on such a run (below)." + status,
         ]
     lines += [
         "",

@@ -132,3 +132,12 @@ def test_project_citations_resolve():
         text = path.read_text(encoding="utf-8", errors="replace")
         broken += [f"{path.relative_to(ROOT)}: {a}" for a in citations_in(text) if a not in known]
     assert not broken, "citations of sections the design document lacks:\n" + "\n".join(broken)
+
+
+def test_report_md_links_the_design_document_from_where_it_is_written(tmp_path):
+    from quadfield.paper import DESIGN_DOC, design_link
+
+    for out in (ROOT / "out" / "paper", tmp_path / "deep" / "folder"):
+        link = design_link(out)
+        assert (out / link).resolve() == DESIGN.resolve()
+    assert design_link(None) == DESIGN_DOC
