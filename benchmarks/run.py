@@ -55,6 +55,8 @@ TARGETS = {
     "cli_run_warm_s": 1.5,
     "cli_run_peak_rss_mb": 300.0,
     "laser_cost_ratio_ring": 2.0,
+    "sim_report_sim1_60s_s_ratio": 1.10,
+    "cli_run_cold_s": 10.0,
 }
 """Upper bounds from the project's issues (pass when the median is at or below)."""
 MIN_RAY_TESTS_PER_S = 20e6
@@ -283,16 +285,35 @@ def child_env(cache_dir: Path) -> dict[str, str]:
     return env
 
 
-def run_worker(kind: str, cache_dir: Path, *extra: str, timeout: float = 600) -> dict[str, Any]:
-    """Start this script as a worker of ``kind`` and return the JSON it reports."""
+def run_worker(
+    kind: str, cache_dir: Path, *extra: str, timeout: float = 600, source: Path | None = None
+) -> dict[str, Any]:
+    """Start this script as a worker of ``kind`` and return the JSON it reports; with
+    ``source`` (a folder holding a ``quadfield`` package) that package is the one imported."""
     cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", kind, *extra]
-    proc = subprocess.run(
-        cmd, env=child_env(cache_dir), capture_output=True, text=True, timeout=timeout
-    )
+    env = child_env(cache_dir)
+    if source is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(source), env.get("PYTHONPATH", "")]).rstrip(
+            os.pathsep
+        )
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout)
     for line in reversed(proc.stdout.splitlines()):
         if line.startswith(MARK):
             return json.loads(line[len(MARK) :])
     raise BenchError(f"worker {kind!r} failed (rc {proc.returncode}): {proc.stderr.strip()[-800:]}")
+
+
+def export_source(ref: str, folder: Path) -> Path:
+    """The package at git ``ref`` written under ``folder``; returns the folder holding it."""
+    archive = subprocess.run(
+        ["git", "-C", str(REPO), "archive", ref, "src/quadfield"],
+        capture_output=True,
+        timeout=120,
+    )
+    if archive.returncode != 0:
+        raise BenchError(f"git archive {ref}: {archive.stderr.decode(errors='replace').strip()}")
+    subprocess.run(["tar", "-x", "-C", str(folder)], input=archive.stdout, check=True)
+    return folder / "src"
 
 
 def cli_command() -> list[str]:
@@ -537,6 +558,35 @@ def measure(args: argparse.Namespace, console: Any) -> dict[str, Any]:
 
     guarded("sim_report_sim1_60s_s", "s", do_sim)
 
+    # 3b. the same flights on a baseline commit, alternating with this source
+    if args.baseline:
+        progress.total += 1
+        progress.step(f"baseline: 60 s flights at {args.baseline} and here, alternating")
+
+        def do_baseline() -> None:
+            with tempfile.TemporaryDirectory(prefix="quadfield-bench-base-") as tmp:
+                base_src = export_source(args.baseline, Path(tmp))
+                base_cache = Path(tmp) / "numba-cache"
+                here: dict[str, list[float]] = {"model": [], "chain": []}
+                there: dict[str, list[float]] = {"model": [], "chain": []}
+                for _ in range(2):
+                    for samples, source, cache in (
+                        (there, base_src, base_cache),
+                        (here, None, warm_cache),
+                    ):
+                        info = run_worker("sim", cache, "--repeat", str(repeat), source=source)
+                        for plant in samples:
+                            samples[plant] += info["samples"][plant]
+            for plant, name in (("model", "sim_report_sim1_60s_s"), ("chain", "sim_chain_60s_s")):
+                rows[f"{name}_baseline"] = summary(there[plant], "s", note=f"at {args.baseline}")
+                rows[f"{name}_here"] = summary(here[plant], "s", note="same run, alternating")
+                ratios = sorted(a / b for a, b in zip(here[plant], there[plant], strict=False))
+                rows[f"{name}_ratio"] = summary(
+                    ratios, "x", TARGETS.get(f"{name}_ratio"), "here / baseline, paired"
+                )
+
+        guarded("sim_report_sim1_60s_s_baseline", "s", do_baseline)
+
     # 4. the CLI, cold
     progress.step(
         f"cli_run_cold_s: `quadfield run` with an empty numba cache, x{cold} (about 20-30 s each)"
@@ -731,6 +781,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         help="samples per cold-compile row (default 1, 0 with --quick)",
     )
     p.add_argument("--json", type=Path, default=RESULTS / "latest.json", help="JSON output path")
+    p.add_argument(
+        "--baseline",
+        metavar="GITREF",
+        default=None,
+        help="also time the 60 s flights of the package at this commit, side by side",
+    )
     p.add_argument("--worker", choices=("first", "sim", "world"), help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.repeat is None:
