@@ -620,6 +620,7 @@ def test_model_and_chain_agree_with_laser_sensing(fine_run):
 def test_laser_sensing_selects_the_laser_stage():
     exact = load("report-sim1")
     laser = load("report-sim1", [LASER])
+
     def stages(sc, plant):
         spec = compile_run(sc, plant).spec
         return spec.sensor, spec.planner

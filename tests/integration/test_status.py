@@ -153,7 +153,7 @@ def test_a_violent_forest_run_is_implausible_and_says_which_limit():
     assert "beyond limits.max_thrust_N" in m["status_reason"]
     # the reason's time is the first stored sample past the limit (to an output step)
     thrust_limit = res.scenario.limits.max_thrust_to_weight * 0.64 * 9.81
-    first = res.t[np.argmax(res.U1 > thrust_limit)]
+    first = res.t[np.argmax(thrust_limit < res.U1)]
     t_reason = float(m["status_reason"].rsplit("t = ", 1)[1].split()[0])
     assert first - 0.01 <= t_reason <= first + 1e-9
     # raising the limits lets it run on: the same path up to then
@@ -178,12 +178,17 @@ def test_each_plausibility_limit_flags_the_run(limit, value, text):
     res = run([f"limits.{limit}={value}"])
     m = res.metrics
     assert m["status"] == "implausible"
-    assert m["status_reason"].startswith(text) and f"limits.{limit.replace('_to_weight', '_N')}" in m["status_reason"]
+    assert (
+        m["status_reason"].startswith(text)
+        and f"limits.{limit.replace('_to_weight', '_N')}" in m["status_reason"]
+    )
     assert m["end_time_s"] == 60.0  # a flag: the run goes on
     assert m["stopped_by"] is None
 
 
-@pytest.mark.parametrize("name", ["report-sim1", "report-sim2", "report-sim3", "report-sim1-figures"])
+@pytest.mark.parametrize(
+    "name", ["report-sim1", "report-sim2", "report-sim3", "report-sim1-figures"]
+)
 @pytest.mark.parametrize("plant", ["model", "chain"])
 def test_the_report_runs_complete(name, plant):
     m = run([], name=name, plant=plant).metrics

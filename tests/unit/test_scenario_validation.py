@@ -390,7 +390,9 @@ def test_several_problems_are_one_line_naming_every_key(tmp_path):
 def test_a_fragment_missing_two_keys_names_both(tmp_path):
     """The README's tracking fragment alone: both missing keys in one line."""
     path = tmp_path / "fragment.toml"
-    path.write_text('guidance = "tracking"\n[tracking.reference]\ntype = "line"\nstart_m = [0, 0, 7]\n')
+    path.write_text(
+        'guidance = "tracking"\n[tracking.reference]\ntype = "line"\nstart_m = [0, 0, 7]\n'
+    )
     err = load_error(path)
     assert_one_clear_line(err, path)
     for key in ("start", "goal", "tracking.reference.end_m", "tracking.reference.duration_s"):
