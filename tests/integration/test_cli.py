@@ -1,9 +1,10 @@
 """The ``quadfield`` command, run as a user runs it (a subprocess of the console script).
 
 ``run`` writes metrics.json, trajectory.csv and three PNGs that agree with the library API;
-``--plant``, ``--set`` and ``--no-figures`` do what they say; ``scenarios`` and ``show`` list
-and print the built-ins; bad input exits 2 with one line on stderr and no traceback; ``paper``
-writes the report.
+``--plant``, ``--set``, ``--no-figures`` and ``--3d`` do what they say; a non-empty ``--out``
+is refused unless ``--force``; a run that does not complete says why on one warning line;
+``scenarios`` and ``show`` list and print the built-ins; bad input exits 2 with one line on
+stderr and no traceback; ``paper`` writes the report.
 """
 
 from __future__ import annotations
@@ -344,14 +345,227 @@ def test_duration_too_long_to_store(tmp_path, duration):
     assert_one_line_error(proc, "duration_s")
 
 
+# --- the output folder ------------------------------------------------------------------------
+
+RUN_WRITES = "metrics.json, trajectory.csv and the figures"
+
+
+def not_empty_line(out: Path, writes: str = RUN_WRITES) -> str:
+    return (
+        f"error: --out: '{out}' exists and is not empty: choose another folder, or give --force "
+        f"to replace {writes} there (other files are left)"
+    )
+
+
+def test_a_non_empty_out_is_refused_before_any_work(tmp_path):
+    out = tmp_path / "taken"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    # refused before the scenario is even read: an unknown one does not get that far
+    for scenario in ("report-sim1", "report-sim9"):
+        proc = quadfield_cli("run", scenario, "--out", str(out))
+        assert assert_one_line_error(proc) == not_empty_line(out)
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+    assert (out / "notes.txt").read_text() == "mine"
+
+
+def test_force_replaces_what_run_writes_and_leaves_the_rest(tmp_path):
+    out = tmp_path / "again"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    (out / "metrics.json").write_text("{not json")
+    (out / "xy.png").write_bytes(b"old")
+    sets = ("--set", "duration_s=2")
+    proc = quadfield_cli("run", "report-sim1", "--out", str(out), "--force", *sets)
+    assert proc.returncode == 0, proc.stderr
+    expected = quadfield.simulate(quadfield.load_scenario("report-sim1", ["duration_s=2"]))
+    assert json.loads((out / "metrics.json").read_text()) == expected.metrics
+    png_size(out / "xy.png")
+    assert (out / "notes.txt").read_text() == "mine"
+    written = {"metrics.json", "trajectory.csv", *FIGURES}
+    assert {p.name for p in out.iterdir()} == written | {"notes.txt"}  # no temporary left
+
+
+def test_an_empty_existing_out_needs_no_force(tmp_path):
+    proc = quadfield_cli(
+        "run", "report-sim1", "--no-figures", "--set", "duration_s=1", "--out", str(tmp_path)
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert {p.name for p in tmp_path.iterdir()} == {"metrics.json", "trajectory.csv"}
+
+
+def test_out_through_a_symbolic_link(tmp_path):
+    target = tmp_path / "target"
+    target.mkdir()
+    (target / "notes.txt").write_text("mine")
+    link = tmp_path / "link"
+    link.symlink_to(target)
+    args = ("run", "report-sim1", "--no-figures", "--set", "duration_s=1", "--out", str(link))
+    assert assert_one_line_error(quadfield_cli(*args)) == not_empty_line(link)
+    proc = quadfield_cli(*args, "--force")
+    assert proc.returncode == 0, proc.stderr
+    assert (target / "metrics.json").is_file() and (target / "notes.txt").read_text() == "mine"
+    dangling = tmp_path / "dangling"
+    dangling.symlink_to(tmp_path / "nowhere")
+    line = assert_one_line_error(
+        quadfield_cli("run", "report-sim1", "--no-figures", "--out", str(dangling))
+    )
+    assert line == f"error: --out: '{dangling}' is a symbolic link to nothing"
+    assert not (tmp_path / "nowhere").exists()
+
+
+def test_out_below_a_file_is_one_line(tmp_path):
+    (tmp_path / "file").write_text("")
+    out = tmp_path / "file" / "sub"
+    line = assert_one_line_error(quadfield_cli("run", "report-sim1", "--out", str(out)))
+    assert line == f"error: --out: cannot create '{out}': Not a directory"
+
+
+@pytest.mark.skipif(not Path("/sys/kernel").is_dir(), reason="needs a Linux /sys")
+def test_an_out_that_cannot_be_written_is_one_line():
+    """/sys refuses new files even to root: the folder is checked by writing, not by mode."""
+    proc = quadfield_cli("run", "report-sim1", "--no-figures", "--out", "/sys/kernel", "--force")
+    line = assert_one_line_error(proc)
+    assert line.startswith("error: --out: cannot write into '/sys/kernel': ")
+
+
+def test_two_runs_at_once_into_different_folders(tmp_path):
+    """Each run's worker, drawer and files stay its own."""
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    durations = {"a": 3, "b": 4}
+    procs = {
+        key: subprocess.Popen(
+            [
+                *_command(),
+                "run",
+                "report-sim1",
+                "--out",
+                str(tmp_path / key),
+                "--set",
+                f"duration_s={duration}",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+        )
+        for key, duration in durations.items()
+    }
+    for proc in procs.values():
+        _, err = proc.communicate(timeout=300)
+        assert proc.returncode == 0, err
+    for key, duration in durations.items():
+        out = tmp_path / key
+        assert {p.name for p in out.iterdir()} == {"metrics.json", "trajectory.csv", *FIGURES}
+        expected = quadfield.simulate(
+            quadfield.load_scenario("report-sim1", [f"duration_s={duration}"])
+        )
+        assert json.loads((out / "metrics.json").read_text()) == expected.metrics
+        for name in FIGURES:
+            png_size(out / name)
+
+
+def test_paper_refuses_a_non_empty_out(tmp_path):
+    (tmp_path / "notes.txt").write_text("mine")
+    line = assert_one_line_error(quadfield_cli("paper", "--out", str(tmp_path)))
+    assert line == not_empty_line(tmp_path, "the figures, metrics.json and report.md")
+    assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
+
+
+def test_paper_out_that_is_a_file(tmp_path):
+    path = tmp_path / "taken"
+    path.write_text("")
+    line = assert_one_line_error(quadfield_cli("paper", "--out", str(path), "--force"))
+    assert line == f"error: --out: '{path}' exists and is not a folder"
+
+
+# --- how a run ended -----------------------------------------------------------------------------
+
+
+def run_metrics(out: Path, *args: str) -> tuple[subprocess.CompletedProcess, dict]:
+    proc = quadfield_cli("run", *args, "--no-figures", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert "Traceback" not in proc.stderr
+    return proc, json.loads((out / "metrics.json").read_text())
+
+
+def test_a_completed_run_has_no_warning(sim1_run):
+    assert "warning" not in sim1_run[1].stderr
+
+
+def test_an_implausible_run_says_which_limit_and_when(tmp_path):
+    proc, metrics = run_metrics(tmp_path, "report-sim3-figures")
+    assert metrics["status"] == "implausible" and metrics["stopped_by"] is None
+    reason = metrics["status_reason"]
+    assert reason.startswith("tilt ") and "beyond limits.max_tilt_rad at t = " in reason
+    assert proc.stderr == f"warning: implausible: {reason}; the outputs were written\n"
+
+
+def test_a_singular_run_says_which_guard_and_that_it_stopped(tmp_path):
+    proc, metrics = run_metrics(tmp_path, "report-sim1", "--set", "limits.min_thrust_N=7")
+    assert metrics["status"] == "singular"
+    reason = metrics["status_reason"]
+    assert "limits.min_thrust_N" in reason and metrics["stopped_by"] == reason
+    assert proc.stderr == (
+        f"warning: singular: {reason}; the run stopped early there; "
+        "outputs up to then were written\n"
+    )
+    _, rows = read_trajectory(tmp_path / "trajectory.csv")
+    assert rows[-1, 0] <= metrics["end_time_s"] < 60.0
+
+
+@pytest.mark.slow
+def test_a_run_stopped_by_another_event_than_its_status_says_both(tmp_path):
+    """The laser forest run of seed 3 collides at 16.3 s, then leaves the divergence radius."""
+    world = quadfield_cli("world", "poisson_forest", "--seed", "3")
+    assert world.returncode == 0, world.stderr
+    path = tmp_path / "forest.toml"
+    path.write_text(world.stdout)
+    proc, metrics = run_metrics(tmp_path / "out", str(path), "--set", 'sensing="laser"')
+    assert metrics["status"] == "collided"
+    reason, stopped_by = metrics["status_reason"], metrics["stopped_by"]
+    assert "divergence_m" in stopped_by and stopped_by != reason
+    assert proc.stderr == (
+        f"warning: collided: {reason}; the run stopped early: {stopped_by}; "
+        "outputs up to then were written\n"
+    )
+
+
+# --- the 3D view ---------------------------------------------------------------------------------
+
+
+def test_run_3d_also_writes_the_3d_view(tmp_path):
+    proc = quadfield_cli(
+        "run", "report-sim2", "--3d", "--set", "duration_s=5", "--out", str(tmp_path)
+    )
+    assert proc.returncode == 0, proc.stderr
+    names = {*FIGURES, "view_3d.png"}
+    assert {p.name for p in tmp_path.iterdir()} == {"metrics.json", "trajectory.csv", *names}
+    width, height = png_size(tmp_path / "view_3d.png")
+    assert width >= 400 and height >= 300
+    assert f"wrote {tmp_path / 'view_3d.png'}" in proc.stdout
+
+
+def test_run_3d_without_figures_is_refused(tmp_path):
+    proc = quadfield_cli("run", "report-sim1", "--3d", "--no-figures", "--out", str(tmp_path / "o"))
+    line = assert_one_line_error(proc)
+    assert line == "error: --3d: draws a figure: give --3d or --no-figures, not both"
+    assert not (tmp_path / "o").exists()
+
+
 # --- paper --------------------------------------------------------------------------------------
 
 
 @pytest.mark.slow
 def test_paper_writes_the_report(tmp_path):
-    proc = quadfield_cli("paper", "--out", str(tmp_path), timeout=300)
+    """Into a folder that holds files already, with --force: its own files replaced, the
+    others left."""
+    (tmp_path / "notes.txt").write_text("mine")
+    (tmp_path / "report.md").write_text("old report")
+    proc = quadfield_cli("paper", "--out", str(tmp_path), "--force", timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "Traceback" not in proc.stderr
+    assert (tmp_path / "notes.txt").read_text() == "mine"
     report = (tmp_path / "report.md").read_text()
     assert "## Metrics" in report
     assert "| run | plant | status |" in report
