@@ -183,18 +183,12 @@ def assemble(classes: tuple[type, ...]) -> SimpleNamespace:
         )
         return st, guard, rho, rho_s, tr, v1, v2, v3, v4, Ut1, U2, U3, U4
 
+    inputs = njit(error_model="numpy", inline="always")(commanded_inputs)
+
     def derivative(system, t, x, out, first):
-        # the chain of commanded_inputs, written out: one level of inlining less
-        spec, scr, xs, want = system.spec, system.scr, x, first
-        outs, xm = scr.outs, scr.xm
-        tr = observe(spec.plant, xs, outs)
-        if want:
-            model_view(spec.plant, xs, xm)
-        rho, rho_s, gx, gy, gz = sense(spec.sensor, t, outs, spec, scr, want)
-        v1, v2, v3, v4 = plan(spec.planner, t, outs, rho_s, gx, gy, gz, spec, scr)
-        v1, v2, v3, v4 = filter_command(spec.filter, t, outs, v1, v2, v3, v4, spec)
-        st, guard, Ut1, U2, U3, U4 = control(
-            spec.controller, linearized, xs, xm, tr, v1, v2, v3, v4, want
+        spec, scr, xs = system.spec, system.scr, x
+        st, guard, rho, rho_s, tr, v1, v2, v3, v4, Ut1, U2, U3, U4 = inputs(
+            spec, t, xs, scr, first
         )
         rep = scr.report
         if st != FL_OK:
