@@ -84,3 +84,19 @@ def test_cache_folder_set_by_a_parent_is_replaced_but_a_users_is_kept(tmp_path) 
 
 def test_every_lazy_name_is_public_and_every_public_name_lazy() -> None:
     assert set(quadfield.__all__) - {"__version__"} == set(quadfield._HOMES)
+
+
+def test_version_is_the_installed_metadata_and_costs_nothing_until_read() -> None:
+    from importlib.metadata import version
+
+    assert quadfield.__version__ == version("quadfield")
+    assert "__version__" in dir(quadfield)
+    loaded = _modules_after("import quadfield")
+    assert "importlib.metadata" not in loaded
+    assert "importlib.metadata" in _modules_after("import quadfield; quadfield.__version__")
+
+
+def test_plot_3d_is_the_3d_view() -> None:
+    from quadfield.viz.view3d import plot_3d
+
+    assert quadfield.plot_3d is plot_3d
