@@ -70,7 +70,7 @@ def test_a_finished_warm_up_is_not_repeated(tmp_path, monkeypatch):
     """The stamp names the source digest, numba and Python; it is stale once a source file
     is newer (numba's entries are keyed by the source files' times)."""
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
-    assert warmup.cache_folder() == tmp_path
+    assert warmup._cache_folder() == tmp_path
     assert not warmup.is_warm(tmp_path)
     (tmp_path / "warm-0000000000000000-numba0.1-py30.stamp").touch()  # another source's
     warmup._mark_warm(tmp_path)

@@ -73,7 +73,8 @@ class Combination(NamedTuple):
 
 
 def combinations(plants: Sequence[str] = PLANTS) -> list[Combination]:
-    """Every combination ``warm_up`` flies for ``plants``, the costliest guidance first."""
+    """Every combination ``warm_up`` flies for ``plants`` (each a run of 0.01 s at the
+    scenario's dt of 1 ms), the costliest guidance first."""
     return [
         Combination(f"{plant} plant, {name}", plant, (*SHORT, *overrides))
         for name, overrides in GUIDANCE.items()
@@ -81,7 +82,7 @@ def combinations(plants: Sequence[str] = PLANTS) -> list[Combination]:
     ]
 
 
-def cache_folder() -> Path | None:
+def _cache_folder() -> Path | None:
     """The folder numba caches kernels in for this process (None: the compiler is disabled,
     nothing is cached)."""
     import quadfield  # noqa: F401  (sets NUMBA_CACHE_DIR)
@@ -112,8 +113,8 @@ def _sources_newest_mtime() -> float:
 
 
 def is_warm(folder: Path) -> bool:
-    """Whether a warm-up finished in ``folder`` for this source (and its file times), numba
-    and Python."""
+    """Whether a warm-up finished in ``folder`` for this source, numba and Python: its stamp
+    is there, its modification time (s since the epoch) no older than any source file's."""
     try:
         return _stamp(folder).stat().st_mtime >= _sources_newest_mtime()
     except OSError:
@@ -145,7 +146,7 @@ def _lock_cache_saves() -> None:
     hold the lock, so that two workers never write one index at once."""
     from numba.core import caching
 
-    folder = cache_folder()
+    folder = _cache_folder()
     if folder is None:
         return
     save = caching.IndexDataCacheFile.save
@@ -201,12 +202,13 @@ def warm_up(
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m quadfield.sim.warmup [--force]``: warm the cache unless a warm-up of this
-    source finished there already; one line per combination. Returns the exit code."""
+    source finished there already; prints one line per combination with its wall time (s).
+    Returns the exit code."""
     args = list(sys.argv[1:] if argv is None else argv)
     if args not in ([], ["--force"]):
         print("usage: python -m quadfield.sim.warmup [--force]", file=sys.stderr)
         return 2
-    folder = cache_folder()
+    folder = _cache_folder()
     if folder is None:
         print("kernel cache: the compiler is disabled (NUMBA_DISABLE_JIT), nothing to warm up")
         return 0
