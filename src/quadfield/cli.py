@@ -80,7 +80,8 @@ def _check_out(out: Path, force: bool, writes: str) -> None:
     if not out.is_dir():
         return
     try:
-        taken = next(os.scandir(out), None) is not None
+        with os.scandir(out) as entries:
+            taken = next(entries, None) is not None
     except OSError as exc:
         raise InputError("--out", None, f"cannot read '{out}': {exc.strerror}") from None
     if taken and not force:
