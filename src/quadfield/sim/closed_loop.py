@@ -161,8 +161,9 @@ def _stage_classes_of_type(spec_type: Any) -> tuple[type, ...]:
 @functools.cache
 def assemble(classes: tuple[type, ...]) -> SimpleNamespace:
     """The closed loop of one combination of stage records, assembled once from their kernels
-    (``stages.KERNELS``): ``commanded_inputs`` and ``derivative`` (see below). Compiled code
-    inlines the kernels; the combination is fixed at compile time."""
+    (``stages.KERNELS``): its ``derivative``, which reads sense -> plan -> filter -> control
+    -> allocate -> plant. Compiled code inlines the kernels; the combination is fixed at
+    compile time."""
     sensor, planner, filt, ctrl, alloc, plant = (KERNELS[c] for c in classes)
     linearized = plant.linearized
     observe, model_view, plant_derivative = plant.observe, plant.model_view, plant.derivative
@@ -170,25 +171,17 @@ def assemble(classes: tuple[type, ...]) -> SimpleNamespace:
     control, controller_derivative = ctrl.control, ctrl.state_derivative
     allocate = alloc.allocate
 
-    def commanded_inputs(spec, t, xs, scr, want):
+    def derivative(system, t, x, out, first):
+        spec, scr, xs, want = system.spec, system.scr, x, first
         outs, xm = scr.outs, scr.xm
-        tr = observe(spec.plant, xs, outs)
+        tr = observe(spec.plant, xs, outs)  # the outputs y and their derivatives
         if want:
             model_view(spec.plant, xs, xm)
-        rho, rho_s, gx, gy, gz = sense(spec.sensor, t, outs, spec, scr, want)
-        v1, v2, v3, v4 = plan(spec.planner, t, outs, rho_s, gx, gy, gz, spec, scr)
-        v1, v2, v3, v4 = filter_command(spec.filter, t, outs, v1, v2, v3, v4, spec)
-        st, guard, Ut1, U2, U3, U4 = control(
+        rho, rho_s, gx, gy, gz = sense(spec.sensor, t, outs, spec, scr, want)  # sense
+        v1, v2, v3, v4 = plan(spec.planner, t, outs, rho_s, gx, gy, gz, spec, scr)  # plan
+        v1, v2, v3, v4 = filter_command(spec.filter, t, outs, v1, v2, v3, v4, spec)  # filter
+        st, guard, Ut1, U2, U3, U4 = control(  # control
             spec.controller, linearized, xs, xm, tr, v1, v2, v3, v4, want
-        )
-        return st, guard, rho, rho_s, tr, v1, v2, v3, v4, Ut1, U2, U3, U4
-
-    inputs = njit(error_model="numpy", inline="always")(commanded_inputs)
-
-    def derivative(system, t, x, out, first):
-        spec, scr, xs = system.spec, system.scr, x
-        st, guard, rho, rho_s, tr, v1, v2, v3, v4, Ut1, U2, U3, U4 = inputs(
-            spec, t, xs, scr, first
         )
         rep = scr.report
         if st != FL_OK:
@@ -213,28 +206,19 @@ def assemble(classes: tuple[type, ...]) -> SimpleNamespace:
             rep[R_U4] = U4a
         return st
 
-    return SimpleNamespace(commanded_inputs=commanded_inputs, derivative=derivative)
-
-
-def commanded_inputs(spec, t, xs, scr, want) -> tuple:
-    """sense -> plan -> filter -> control for the state ``xs`` (14,) at ``t`` (s): (FL status,
-    guard value, rho (m), rho as sensed (m), the attitude's trigonometry, v1..v4 (m/s^4,
-    rad/s^2), U1~ (N/s^2), U2, U3, U4 (N)). ``scr.outs`` receives the outputs; with ``want``
-    ``scr.xm`` the model view."""
-    return assemble(stage_classes(spec)).commanded_inputs(spec, t, xs, scr, want)
-
-
-@overload(commanded_inputs)
-def _commanded_inputs_compiled(spec, t, xs, scr, want):  # type: ignore[no-untyped-def]
-    return assemble(_stage_classes_of_type(spec)).commanded_inputs
+    return SimpleNamespace(derivative=derivative)
 
 
 def closed_loop_derivative(system, t, x, out, first) -> int:
     """d/dt of the closed loop's 14 states (plant, then controller) into ``out`` (14,) at time
     ``t`` (s); returns the FL status. On the step's ``first`` stage the values to record go
-    to ``scr.report``; the first failing stage leaves its status and guard value there.
-    (Python-side entry; compiled drivers take ``assemble(...).derivative`` directly.)"""
+    to ``scr.report``; the first failing stage leaves its status and guard value there."""
     return assemble(stage_classes(system.spec)).derivative(system, t, x, out, first)
+
+
+@overload(closed_loop_derivative)
+def _closed_loop_derivative_compiled(system, t, x, out, first):  # type: ignore[no-untyped-def]
+    return assemble(_stage_classes_of_type(system.types[0])).derivative
 
 
 @njit(cache=True, error_model="numpy")
@@ -245,18 +229,19 @@ def control_tick(spec, ctrl, x_meas, t, period, scr) -> tuple:
 
     Returns (FL status, guard value, rho (m), rho as sensed (m), U1, U2, U3, U4 (N) after the
     allocation). On a singular status the inputs are zero and ``ctrl`` is left unchanged.
-    ``scr.xm`` receives the extended state the controller saw."""
-    xs = scr.xm
+    ``scr.xm`` receives the extended state the controller saw. The tick evaluates the closed
+    loop's own derivative once, at the measured state: the same chain, sampled."""
+    xs = np.empty(S.N_EXTENDED)
     for i in range(S.N_PLANT):
         xs[i] = x_meas[i]
     xs[S.U1], xs[S.ETA] = ctrl[0], ctrl[1]
-    st, guard, rho, rho_s, tr, v1, v2, v3, v4, Ut1, U2, U3, U4 = commanded_inputs(
-        spec, t, xs, scr, True
-    )
+    rep = scr.report
+    rep[R_FAIL_STATUS] = 0.0
+    st = closed_loop_derivative(ClosedLoop(spec, scr), t, xs, np.empty(S.N_EXTENDED), True)
     if st != FL_OK:
-        return st, guard, rho, rho_s, 0.0, 0.0, 0.0, 0.0
-    U1a, U2a, U3a, U4a = allocate(spec.allocation, ctrl[0], U2, U3, U4)
+        return st, rep[R_FAIL_VALUE], rep[R_RHO], rep[R_RHO_EST], 0.0, 0.0, 0.0, 0.0
+    Ut1 = rep[R_UT1]
     # the dynamic extension with U1~ held: U1'' = U1~ integrated exactly over the period
     ctrl[0] = ctrl[0] + period * ctrl[1] + 0.5 * period * period * Ut1
     ctrl[1] = ctrl[1] + period * Ut1
-    return st, guard, rho, rho_s, U1a, U2a, U3a, U4a
+    return st, 0.0, rep[R_RHO], rep[R_RHO_EST], rep[R_U1], rep[R_U2], rep[R_U3], rep[R_U4]
