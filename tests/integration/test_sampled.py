@@ -9,6 +9,7 @@ must halve the largest position error: log2 of the ratio is 1 (0.9-1.1 asserted)
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -33,7 +34,7 @@ def test_sampled_loop_converges_at_first_order(name):
         assert run.t.shape == ref.t.shape
         np.testing.assert_allclose(run.t, ref.t, rtol=0, atol=1e-9)
         errors.append(float(np.max(np.abs(run.position_m - ref.position_m))))
-    orders = [math.log2(a / b) for a, b in zip(errors, errors[1:], strict=False)]
+    orders = [math.log2(a / b) for a, b in itertools.pairwise(errors)]
     assert all(0.9 < p < 1.1 for p in orders), (errors, orders)
 
 

@@ -55,11 +55,11 @@ def test_sim1_with_a_binding_rotor_clamp_respects_it_everywhere(lo, hi):
     )
     res = quadfield.simulate(sc)
     F = np.stack([res.F1, res.F2, res.F3, res.F4], axis=1)
-    assert np.all(F >= lo) and np.all(F <= hi)
+    assert np.all(lo <= F) and np.all(hi >= F)
     # it binds: the free run's forces leave the band, the clamped run sits on its edges
     F_free = np.stack([free.F1, free.F2, free.F3, free.F4], axis=1)
     assert F_free.min() < lo or F_free.max() > hi
-    assert np.any(F == lo) or np.any(F == hi)
+    assert np.any(lo == F) or np.any(hi == F)
     # the logged inputs are those of the clamped forces (eq. 2), and the plant got them
     U2 = res.F3 - res.F1
     np.testing.assert_allclose(res.U2, U2, rtol=0, atol=1e-9 * max(1.0, abs(hi)))
@@ -95,7 +95,7 @@ def test_the_clamp_needs_rotors():
 def test_clamped_forces_kernel_against_the_allocation():
     F = stages._clamped_forces(0.5, 2.0, 6.0, 1.0, -3.0, 0.7)
     raw = forces_from_inputs(6.0, 1.0, -3.0, 0.7)
-    assert F == tuple(min(max(f, 0.5), 2.0) for f in raw)
+    assert tuple(min(max(f, 0.5), 2.0) for f in raw) == F
 
 
 def test_borrowed_views_stay_inside_the_driver():
@@ -119,6 +119,8 @@ def test_numba_is_pinned_to_the_tested_range():
     (pin,) = [d for d in deps if d.startswith("numba")]
     low, high = re.match(r"numba>=([\d.]+),<([\d.]+)$", pin).groups()
     version = tuple(int(v) for v in numba.__version__.split(".")[:2])
-    assert tuple(int(v) for v in low.split(".")[:2]) <= version < tuple(
-        int(v) for v in high.split(".")[:2]
+    assert (
+        tuple(int(v) for v in low.split(".")[:2])
+        <= version
+        < tuple(int(v) for v in high.split(".")[:2])
     )

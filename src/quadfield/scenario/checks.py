@@ -62,7 +62,9 @@ def vehicle_params(scenario: Scenario) -> VehicleParams:
             if exc.key in (None, "vehicle.preset")
             else f"key '{exc.key}': {exc.problem}"
         )
-        raise ScenarioCheckError("vehicle.preset", f"{scenario.vehicle.preset!r}: {detail}") from None
+        raise ScenarioCheckError(
+            "vehicle.preset", f"{scenario.vehicle.preset!r}: {detail}"
+        ) from None
     overrides = {
         k: v for k, v in scenario.vehicle.model_dump(exclude={"preset"}).items() if v is not None
     }

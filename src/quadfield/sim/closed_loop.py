@@ -18,7 +18,7 @@ from numba.extending import overload
 
 from quadfield.control.feedback_linearization import FL_OK
 from quadfield.model import state as S
-from quadfield.sim.stages import KERNELS, allocate
+from quadfield.sim.stages import KERNELS
 
 
 class LoopConfig(NamedTuple):
@@ -169,6 +169,8 @@ def assemble(classes: tuple[type, ...]) -> SimpleNamespace:
     observe, model_view, plant_derivative = plant.observe, plant.model_view, plant.derivative
     thrust, sense, plan, filter_command = plant.thrust, sensor.sense, planner.plan, filt.filter
     control, controller_derivative = ctrl.control, ctrl.state_derivative
+    if linearized:
+        control, controller_derivative = ctrl.control_linearized, ctrl.state_derivative_linearized
     allocate = alloc.allocate
 
     def derivative(system, t, x, out, first):
@@ -181,7 +183,7 @@ def assemble(classes: tuple[type, ...]) -> SimpleNamespace:
         v1, v2, v3, v4 = plan(spec.planner, t, outs, rho_s, gx, gy, gz, spec, scr)  # plan
         v1, v2, v3, v4 = filter_command(spec.filter, t, outs, v1, v2, v3, v4, spec)  # filter
         st, guard, Ut1, U2, U3, U4 = control(  # control
-            spec.controller, linearized, xs, xm, tr, v1, v2, v3, v4, want
+            spec.controller, xs, xm, tr, v1, v2, v3, v4, want
         )
         rep = scr.report
         if st != FL_OK:
@@ -195,7 +197,7 @@ def assemble(classes: tuple[type, ...]) -> SimpleNamespace:
             U1 = thrust(spec.plant, xs, scr.xm)
             U1a, U2a, U3a, U4a = allocate(spec.allocation, U1, U2, U3, U4)
             plant_derivative(spec.plant, xs, tr, v1, v2, v3, v4, U1a, U2a, U3a, U4a, out)
-            controller_derivative(spec.controller, linearized, xs, Ut1, out)
+            controller_derivative(spec.controller, xs, Ut1, out)
         if first:
             rep[R_RHO] = rho
             rep[R_RHO_EST] = rho_s

@@ -39,6 +39,7 @@ from quadfield.sim.stages import (
     ExactSensor,
     FeedbackLinearization,
     FieldPlanner,
+    FieldSumPlanner,
     LaserSensor,
     ModelPlant,
     NoFilter,
@@ -173,9 +174,11 @@ def compile_run(scenario: Scenario, plant: Any = Plant.MODEL) -> CompiledRun:
         sensor, kept = laser_sensor(scenario)
     else:
         sensor = ExactSensor(scenario.navigation.radius_m)
-    planner: FieldPlanner | TrackingPlanner
+    planner: FieldPlanner | FieldSumPlanner | TrackingPlanner
     if scenario.guidance == "tracking":
         planner = tracking_planner(scenario)
+    elif scenario.navigation.repulsion == "sum":
+        planner = FieldSumPlanner(field_gains(scenario), goal)
     else:
         planner = FieldPlanner(field_gains(scenario), goal)
     allocation: Allocation | RotorClamp = Allocation()

@@ -85,10 +85,14 @@ def borrow_tree(value: Any) -> Any:
     return value
 
 
+def _is_record(typ: Any) -> bool:
+    return isinstance(typ, types.BaseNamedTuple)
+
+
 def _borrow_impl(typ: Any) -> Any:
     if isinstance(typ, types.Array):
         return lambda value: borrowed(value)
-    if isinstance(typ, types.BaseNamedTuple) and any(_holds_array(t) for t in typ.types):
+    if _is_record(typ) and any(_holds_array(t) for t in typ.types):
         cls = typ.instance_class
         fields = ", ".join(f"borrow_tree(value[{i}])" for i in range(len(typ.types)))
         namespace = {"cls": cls, "borrow_tree": borrow_tree}
@@ -100,7 +104,7 @@ def _borrow_impl(typ: Any) -> Any:
 def _holds_array(typ: Any) -> bool:
     if isinstance(typ, types.Array):
         return True
-    return isinstance(typ, types.BaseNamedTuple) and any(_holds_array(t) for t in typ.types)
+    return _is_record(typ) and any(_holds_array(t) for t in typ.types)
 
 
 @overload(borrow_tree, inline="always")

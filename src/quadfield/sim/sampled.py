@@ -152,5 +152,3 @@ def _record(row, t, xm, rho, rho_s, U2, U3, U4, F) -> None:
     row[G.COL_F : G.COL_F + 4] = F
     row[G.COL_UT1] = np.nan  # the tick holds U1~; not a continuous signal here
     row[G.COL_RHO_EST] = rho_s
-
-

@@ -90,6 +90,16 @@ class FieldPlanner(NamedTuple):
     """(x, y, z (m), psi (rad)) of the goal, a tuple (a value: nothing to count)."""
 
 
+class FieldSumPlanner(NamedTuple):
+    """Potential-field guidance with the repulsions of every obstacle summed
+    (``navigation.repulsion = "sum"``; exact sensing only)."""
+
+    gains: FieldGains
+    """Attraction, repulsion and damping gains."""
+    goal: tuple
+    """(x, y, z (m), psi (rad)) of the goal."""
+
+
 class TrackingPlanner(NamedTuple):
     """Tracking guidance, eq. (21): the reference's snap plus weighted errors."""
 
@@ -218,13 +228,15 @@ def _sense_laser(sensor, t, outs, spec, scr, want) -> tuple:
 
 @_kernel
 def _plan_field(planner, t, outs, rho, gx, gy, gz, spec, scr) -> tuple:
-    gains = planner.gains
-    if gains.sum_obstacles:
-        w = spec.world
-        fx, fy, fz, _ = repulsion(outs[0, 0], outs[1, 0], outs[2, 0], w.kinds, w.data, gains)
-    else:
-        mag = khatib_magnitude(rho, gains)
-        fx, fy, fz = mag * gx, mag * gy, mag * gz
+    mag = khatib_magnitude(rho, planner.gains)  # the nearest obstacle's repulsion (eq. 27)
+    fx, fy, fz = mag * gx, mag * gy, mag * gz
+    return field_command_from(outs, planner.goal, planner.gains, fx, fy, fz)
+
+
+@_kernel
+def _plan_field_sum(planner, t, outs, rho, gx, gy, gz, spec, scr) -> tuple:
+    w, gains = spec.world, planner.gains  # every obstacle's repulsion, summed
+    fx, fy, fz, _ = repulsion(outs[0, 0], outs[1, 0], outs[2, 0], w.kinds, w.data, gains)
     return field_command_from(outs, planner.goal, gains, fx, fy, fz)
 
 
@@ -264,13 +276,7 @@ def _filter_none(filt, t, outs, v1, v2, v3, v4, spec) -> tuple:
 
 
 @_kernel
-def _control_fl(ctrl, linearized, xs, xm, tr, v1, v2, v3, v4, want) -> tuple:
-    if linearized:  # the chain: the plant integrates v; the inputs are only shown
-        if not want:
-            return FL_OK, 0.0, 0.0, 0.0, 0.0, 0.0
-        trm = attitude_trig(xm[S.PHI], xm[S.THETA], xm[S.PSI])
-        Ut1, U2, U3, U4 = linearizing_inputs_trig(xm, trm, v1, v2, v3, v4, ctrl.vp)
-        return FL_OK, 0.0, Ut1, U2, U3, U4
+def _control_fl(ctrl, xs, xm, tr, v1, v2, v3, v4, want) -> tuple:
     status = singularity_trig(xs, tr, ctrl.min_thrust_N, ctrl.min_cos)
     if status != FL_OK:
         value = xs[S.U1] if status == 1 else (tr.cf if status == 2 else tr.ct)
@@ -280,10 +286,25 @@ def _control_fl(ctrl, linearized, xs, xm, tr, v1, v2, v3, v4, want) -> tuple:
 
 
 @_kernel
-def _fl_state_derivative(ctrl, linearized, xs, Ut1, out) -> None:
-    if not linearized:  # the dynamic extension: U1' = eta, eta' = U1~ (eq. 15)
-        out[S.U1] = xs[S.ETA]
-        out[S.ETA] = Ut1
+def _control_fl_shown(ctrl, xs, xm, tr, v1, v2, v3, v4, want) -> tuple:
+    # on the chain the plant integrates v itself; the inputs are only shown, from the
+    # flatness view ``xm``, where the step is recorded
+    if not want:
+        return FL_OK, 0.0, 0.0, 0.0, 0.0, 0.0
+    trm = attitude_trig(xm[S.PHI], xm[S.THETA], xm[S.PSI])
+    Ut1, U2, U3, U4 = linearizing_inputs_trig(xm, trm, v1, v2, v3, v4, ctrl.vp)
+    return FL_OK, 0.0, Ut1, U2, U3, U4
+
+
+@_kernel
+def _fl_state_derivative(ctrl, xs, Ut1, out) -> None:
+    out[S.U1] = xs[S.ETA]  # the dynamic extension: U1' = eta, eta' = U1~ (eq. 15)
+    out[S.ETA] = Ut1
+
+
+@_kernel
+def _no_state_derivative(ctrl, xs, Ut1, out) -> None:
+    return
 
 
 # ---------------------------------------------------------------------------------------------
@@ -415,9 +436,16 @@ KERNELS: dict[type, SimpleNamespace] = {
     ExactSensor: _kernels(sample=_sample_none, sense=_sense_exact),
     LaserSensor: _kernels(sample=_sample_laser, sense=_sense_laser),
     FieldPlanner: _kernels(plan=_plan_field),
+    FieldSumPlanner: _kernels(plan=_plan_field_sum),
     TrackingPlanner: _kernels(plan=_plan_tracking),
     NoFilter: _kernels(filter=_filter_none),
-    FeedbackLinearization: _kernels(control=_control_fl, state_derivative=_fl_state_derivative),
+    FeedbackLinearization: _kernels(
+        control=_control_fl,
+        state_derivative=_fl_state_derivative,
+        # on a linearized plant (the chain) the controller only shows its inputs
+        control_linearized=_control_fl_shown,
+        state_derivative_linearized=_no_state_derivative,
+    ),
     Allocation: _kernels(allocate=_allocate_plain, forces=_forces_plain),
     RotorClamp: _kernels(allocate=_allocate_clamp, forces=_forces_clamp),
     ModelPlant: _kernels(
@@ -440,7 +468,7 @@ chain, which integrates the command itself)."""
 
 SLOTS: dict[str, tuple[type, ...]] = {
     "sensor": (ExactSensor, LaserSensor),
-    "planner": (FieldPlanner, TrackingPlanner),
+    "planner": (FieldPlanner, FieldSumPlanner, TrackingPlanner),
     "filter": (NoFilter,),
     "controller": (FeedbackLinearization,),
     "allocation": (Allocation, RotorClamp),
@@ -451,8 +479,9 @@ SLOTS: dict[str, tuple[type, ...]] = {
 
 def _record_class(stage_type: Any) -> type:
     """The record class of a compiled stage's type (a typing error for anything else)."""
-    if isinstance(stage_type, types.BaseNamedTuple) and stage_type.instance_class in KERNELS:
-        return stage_type.instance_class
+    cls = getattr(stage_type, "instance_class", None)
+    if isinstance(stage_type, types.BaseNamedTuple) and cls in KERNELS:
+        return cls
     names = sorted(c.__name__ for c in KERNELS)
     raise errors.TypingError(f"{stage_type} is not a stage record (one of {names})")
 
