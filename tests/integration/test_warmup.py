@@ -98,6 +98,15 @@ def test_a_bad_argument_is_one_line(tmp_path):
     assert proc.stderr == "usage: python -m quadfield.sim.warmup [--force]\n"
 
 
+def test_an_error_in_a_worker_reaches_the_caller_naming_the_combination():
+    """Whatever the error (an InputError cannot be sent back between processes as it is)."""
+    with pytest.raises(warmup.WarmUpError) as info:
+        warmup.warm_up(plants=("rocket",))
+    message = str(info.value)
+    assert message.startswith("rocket plant, ") and "InputError" in message
+    assert "unknown plant 'rocket'" in message
+
+
 @pytest.mark.slow
 def test_after_the_warm_up_the_commands_compile_nothing(tmp_path):
     """Into an empty cache, three loops in two processes at once (so both write the same

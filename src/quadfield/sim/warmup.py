@@ -158,16 +158,25 @@ def _lock_cache_saves() -> None:
     caching.IndexDataCacheFile.save = locked_save  # type: ignore[method-assign]
 
 
+class WarmUpError(RuntimeError):
+    """A warm-up run failed; the message names the combination and the error, on one line."""
+
+
 def _fly(combo: Combination) -> float:
     """In a worker: load and simulate ``combo``, and turn a laser run's first scan into the
-    world frame as its figures do (a kernel called from Python); returns the wall time (s)."""
+    world frame as its figures do (a kernel called from Python); returns the wall time (s).
+    Any error comes back as a WarmUpError (some errors cannot cross between processes)."""
     start = time.perf_counter()
-    from quadfield.scenario.loader import load_scenario
-    from quadfield.sim.simulation import simulate
+    try:
+        from quadfield.scenario.loader import load_scenario
+        from quadfield.sim.simulation import simulate
 
-    result = simulate(load_scenario(SCENARIO, list(combo.overrides)), combo.plant)
-    if result.scans is not None and len(result.scans.t):
-        result.scans.hits_W(0)
+        result = simulate(load_scenario(SCENARIO, list(combo.overrides)), combo.plant)
+        if result.scans is not None and len(result.scans.t):
+            result.scans.hits_W(0)
+    except Exception as exc:
+        text = " ".join(str(exc).split())
+        raise WarmUpError(f"{combo.label}: {type(exc).__name__}: {text}") from None
     return time.perf_counter() - start
 
 
@@ -180,7 +189,7 @@ def warm_up(
     exact sensing, with laser sensing, tracking guidance) by a 10 ms run of each, in
     ``workers`` processes (one where file locks are missing). ``progress(label, seconds)`` is called as each one finishes (its
     wall time in s, compilation included). Returns the (label, seconds) pairs in the order
-    they finished. Raises the first error a run raised."""
+    they finished. Raises WarmUpError (naming the combination) when a run fails."""
     combos = combinations(plants)
     if fcntl is None:
         workers = 1
@@ -192,11 +201,16 @@ def warm_up(
         initializer=_lock_cache_saves,
     ) as pool:
         futures = {pool.submit(_fly, combo): combo for combo in combos}
-        for future in as_completed(futures):
-            seconds = future.result()
-            done.append((futures[future].label, seconds))
-            if progress is not None:
-                progress(futures[future].label, seconds)
+        try:
+            for future in as_completed(futures):
+                seconds = future.result()
+                done.append((futures[future].label, seconds))
+                if progress is not None:
+                    progress(futures[future].label, seconds)
+        except BaseException:  # the runs not started yet are not started
+            for future in futures:
+                future.cancel()
+            raise
     return done
 
 
@@ -224,9 +238,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     try:
         warm_up(progress=say)
-    except Exception as exc:
-        text = " ".join(str(exc).split())
-        print(f"error: kernel cache warm-up failed: {type(exc).__name__}: {text}", file=sys.stderr)
+    except WarmUpError as exc:
+        print(f"error: kernel cache warm-up failed: {exc}", file=sys.stderr)
         return 1
     _mark_warm(folder)
     print(f"kernel cache: warm ({time.perf_counter() - start:.1f} s)")
