@@ -23,6 +23,10 @@ class InputError(ValueError):
         self.problem = problem
         super().__init__(self.message)
 
+    def __reduce__(self) -> tuple:
+        """Pickle by the three parts (an error crosses process boundaries whole)."""
+        return (type(self), (self.where, self.key, self.problem))
+
     @property
     def message(self) -> str:
         """The one-line message: ``where: key 'KEY': problem`` (control characters escaped)."""

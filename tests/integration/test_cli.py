@@ -21,7 +21,7 @@ import pytest
 
 import quadfield
 
-SPEC_METRICS = (
+DESIGN_METRICS = (
     "final_position_error_m",
     "final_yaw_error_rad",
     "time_to_goal_s",
@@ -38,7 +38,7 @@ SPEC_METRICS = (
     "infeasible_fraction",
     "status",
 )
-"""SPEC §8: the metric names are part of the interface."""
+"""design §8: the metric names are part of the interface."""
 LEADING_COLUMNS = [
     "t", "x", "y", "z", "phi", "theta", "psi", "vx", "vy", "vz", "p", "q", "r",
     "U1", "eta", "U2", "U3", "U4", "rho",
@@ -114,7 +114,7 @@ def test_run_writes_the_outputs_and_reports_them(sim1_run):
 
 def test_metrics_json_has_every_spec_name(sim1_run, sim1_result):
     metrics = json.loads((sim1_run[0] / "metrics.json").read_text())
-    missing = [name for name in SPEC_METRICS if name not in metrics]
+    missing = [name for name in DESIGN_METRICS if name not in metrics]
     assert not missing
     assert metrics["status"] == "completed"
     assert metrics["collided"] is False
@@ -181,7 +181,7 @@ def test_plant_chain_agrees_with_the_model_without_drag(tmp_path, sim1_result):
     assert proc.returncode == 0, proc.stderr
     assert "report-sim1 (chain)" in proc.stdout
     csv = quadfield.read_csv(tmp_path / "trajectory.csv")
-    for name in ("x", "y", "z", "psi"):  # SPEC §5: the plants agree to integration error
+    for name in ("x", "y", "z", "psi"):  # design §5.1: the plants agree to integration error
         np.testing.assert_allclose(csv[name], sim1_result.signal(name), rtol=0, atol=1e-8)
 
 
@@ -577,7 +577,7 @@ def test_paper_writes_the_report(tmp_path):
     assert "x(t) = y(t) in Sim 2" in report
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     sim1 = metrics["report-sim1/model"]
-    assert all(name in sim1 for name in SPEC_METRICS)
+    assert all(name in sim1 for name in DESIGN_METRICS)
     assert sim1 == quadfield.simulate(quadfield.load_scenario("report-sim1"), "model").metrics
     for fig in ("fig06", "fig07", "fig11", "fig12"):
         pngs = sorted(tmp_path.glob(f"{fig}_*.png"))

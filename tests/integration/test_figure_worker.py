@@ -122,7 +122,7 @@ def test_cli_reports_a_figure_failure_in_one_line_after_writing_the_data(tmp_pat
     (out / "xy.png").mkdir()  # a folder where a figure must go: saving it fails
     exe = Path(sys.executable).with_name("quadfield")
     proc = subprocess.run(
-        [str(exe), "run", "report-sim2", "--out", str(out), "--set", "duration_s=1"],
+        [str(exe), "run", "report-sim2", "--out", str(out), "--force", "--set", "duration_s=1"],
         capture_output=True,
         text=True,
         timeout=300,

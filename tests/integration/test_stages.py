@@ -104,7 +104,7 @@ def test_borrowed_views_stay_inside_the_driver():
     users = {
         p.relative_to(SRC).as_posix()
         for p in SRC.rglob("*.py")
-        if re.search(r"\bborrow(ed|_tree)\s*\(", p.read_text())
+        if re.search(r"borrow(ed|ed_view|_tree)\s*\(|keep_alive", p.read_text())
     }
     assert users == {"sim/borrow.py", "sim/driver.py"}
 

@@ -105,3 +105,13 @@ def test_dir_of_a_result_lists_its_signals():
     for signal in ("t", "x", "psi", "rho", "rho_est", "F4", "U1_ddot"):
         assert signal in names
     assert "metrics" in names and "to_csv" in names
+
+
+def test_input_errors_cross_process_boundaries_whole():
+    import pickle
+
+    err = InputError("a.toml", "dt_s", "0.05 s is too large")
+    again = pickle.loads(pickle.dumps(err))
+    assert (again.where, again.key, again.problem, again.message) == (
+        err.where, err.key, err.problem, err.message
+    )  # fmt: skip

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 from numba import types
+from numba.core import config
 from numba.core import cgutils
 from numba.extending import intrinsic, overload
 
@@ -82,3 +83,10 @@ def _keep_alive_compiled(arr):  # type: ignore[no-untyped-def]
         _keep_alive(arr)
 
     return impl
+
+
+if config.DISABLE_JIT:
+    borrowed_view, keep_alive_now = borrowed, keep_alive
+else:  # the intrinsics themselves: no overload to resolve at every use (faster to compile)
+    borrowed_view, keep_alive_now = _borrowed, _keep_alive
+"""``borrowed`` and ``keep_alive`` for compiled code that uses them many times."""

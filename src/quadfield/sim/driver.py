@@ -25,7 +25,7 @@ from quadfield.control.feedback_linearization import FL_OK
 from quadfield.model import state as S
 from quadfield.model.frames import wrap_angle
 from quadfield.sim import signals as G
-from quadfield.sim.borrow import borrowed, keep_alive
+from quadfield.sim.borrow import borrowed_view, keep_alive_now
 from quadfield.sim.closed_loop import (
     R_FAIL_STATUS,
     R_FAIL_VALUE,
@@ -91,7 +91,7 @@ def _is_record(typ: Any) -> bool:
 
 def _borrow_impl(typ: Any) -> Any:
     if isinstance(typ, types.Array):
-        return lambda value: borrowed(value)
+        return lambda value: borrowed_view(value)
     if _is_record(typ) and any(_holds_array(t) for t in typ.types):
         cls = typ.instance_class
         fields = ", ".join(f"borrow_tree(value[{i}])" for i in range(len(typ.types)))
@@ -122,10 +122,9 @@ def _norm3(a: float, b: float, c: float) -> float:
 
 
 @njit(cache=True, error_model="numpy")
-def _log(rows, n, t, xm, rep, F1, F2, F3, F4) -> None:
-    """Row ``n`` of ``rows``: t (s), the model view ``xm`` (14,), the applied inputs, rho (m),
-    the rotor forces F1..F4 (N), U1~ and rho as sensed."""
-    row = rows[n]
+def _log(row, t, xm, rep, F1, F2, F3, F4) -> None:
+    """One stored ``row`` (N_COLUMNS,): t (s), the model view ``xm`` (14,), the applied inputs,
+    rho (m), the rotor forces F1..F4 (N), U1~ and rho as sensed."""
     row[G.COL_T] = t
     for i in range(S.N_EXTENDED):
         row[G.COL_STATE + i] = xm[i]
@@ -261,12 +260,12 @@ def assemble_driver(classes: tuple[type, ...]) -> Any:
         # one buffer owns the integrator's memory, kept alive to the end; the loop works on
         # borrowed views of it
         buf = np.zeros(8 * n)
-        x = borrowed(buf[0:n])
-        xn = borrowed(buf[n : 2 * n])
+        x = borrowed_view(buf[0:n])
+        xn = borrowed_view(buf[n : 2 * n])
         work = Rk4Work(
-            borrowed(buf[2 * n : 6 * n].reshape((4, n))),
-            borrowed(buf[6 * n : 7 * n]),
-            borrowed(buf[7 * n : 8 * n]),
+            borrowed_view(buf[2 * n : 6 * n].reshape((4, n))),
+            borrowed_view(buf[6 * n : 7 * n]),
+            borrowed_view(buf[7 * n : 8 * n]),
         )
         for i in range(n):
             x[i] = x0[i]
@@ -294,7 +293,7 @@ def assemble_driver(classes: tuple[type, ...]) -> Any:
                 spec.allocation, rep[R_U1], rep[R_U2], rep[R_U3], rep[R_U4]
             )
             if k % cfg.output_every == 0 and n_rows < rows.shape[0]:
-                _log(rows, n_rows, t, xm, rep, F1, F2, F3, F4)
+                _log(rows[n_rows], t, xm, rep, F1, F2, F3, F4)
                 n_rows += 1
             if st_first == FL_OK:
                 f_min = min(min(F1, F2), min(F3, F4))
@@ -346,7 +345,7 @@ def assemble_driver(classes: tuple[type, ...]) -> Any:
             for i in range(n):
                 x[i] = xn[i]
             k += 1
-        keep_alive(buf)
+        keep_alive_now(buf)
         return n_rows, status, t, n_scans, reason, value, t_reason, stop, stop_value, t_stop
 
     return run
