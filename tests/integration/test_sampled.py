@@ -73,3 +73,21 @@ def test_the_sampled_loop_stops_on_a_singularity_with_its_guard():
     assert run.metrics["status"] == "singular"
     assert run.metrics["end_time_s"] == 0.0
     assert "thrust U1 = 6.278 N" in run.metrics["status_reason"]
+
+
+def test_the_sampled_loop_scans_with_the_laser_like_the_continuous_one():
+    """Scans at the ticks: the same scan times, the same first scan, the same status, and a
+    path close to the continuous one. (No order is asserted here: the nearest return jumps from
+    ray to ray, so the held percept is not a smooth function of the pose.)"""
+    sets = ['sensing="laser"', "duration_s=20", "laser.noise_std_m=0.003", "laser.seed=5"]
+    sc = quadfield.load_scenario("report-sim3", sets)
+    ref = quadfield.simulate(sc)
+    run = simulate_sampled(sc, 0.001)
+    assert run.scans is not None and run.scans.t.shape == ref.scans.t.shape
+    np.testing.assert_array_equal(run.scans.t, ref.scans.t)
+    np.testing.assert_array_equal(run.scans.ranges[0], ref.scans.ranges[0])  # same first scan
+    assert np.isfinite(run.scans.ranges).any()  # and it sees the cylinders
+    assert run.metrics["status"] == ref.metrics["status"]
+    assert 0 < np.max(np.abs(run.position_m - ref.position_m)) < 0.2
+    with pytest.raises(InputError, match="scan period"):
+        simulate_sampled(sc.with_overrides({"output_dt_s": 0.03, "duration_s": 19.98}), 0.003)

@@ -371,7 +371,12 @@ def test_dropouts_and_noise_together():
     sigma, p = 0.005, 0.3
     rng = np.random.default_rng(23)
     r = do_scan(
-        (0, 0, 0), (0, 0, 0), SAME_RAY, WALL_3M, params(noise_std_m=sigma, dropout_probability=p), rng
+        (0, 0, 0),
+        (0, 0, 0),
+        SAME_RAY,
+        WALL_3M,
+        params(noise_std_m=sigma, dropout_probability=p),
+        rng,
     )
     fin = r[np.isfinite(r)]
     assert abs(1 - fin.size / N_RAYS - p) < 4 * math.sqrt(p * (1 - p) / N_RAYS)

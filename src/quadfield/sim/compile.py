@@ -67,6 +67,8 @@ class CompiledRun(NamedTuple):
     """Work arrays."""
     outputs: Outputs
     """Rows, metrics and scan log, to be filled."""
+    rng: np.random.Generator
+    """The run's own random generator (laser noise and dropouts), seeded by ``laser.seed``."""
 
 
 def as_plant(plant: Any) -> Plant:
@@ -110,8 +112,8 @@ def loop_config(scenario: Scenario, vp: Any) -> LoopConfig:
 
 
 def laser_sensor(scenario: Scenario) -> tuple[LaserSensor, int]:
-    """The scanner record (ray directions (n_rays, 3), ranges in m, its own random generator
-    seeded by ``laser.seed``) and the number of scans its log keeps."""
+    """The scanner record (ray directions (n_rays, 3), ranges in m) and the number of scans its
+    log keeps."""
     las = scenario.laser
     scan_every = max(1, round(1.0 / (las.rate_hz * scenario.dt_s)))
     n_scans = scenario.duration_s / (scan_every * scenario.dt_s) + 1
@@ -132,8 +134,7 @@ def laser_sensor(scenario: Scenario) -> tuple[LaserSensor, int]:
         las.horizontal_rays, vertical, las.horizontal_fov_rad, las.vertical_fov_rad
     )
     kept = min(las.keep_scans, math.ceil(n_scans / keep_every))
-    rng = np.random.default_rng(las.seed)
-    return LaserSensor(params, dirs, rng, scenario.navigation.radius_m), kept
+    return LaserSensor(params, dirs, scenario.navigation.radius_m), kept
 
 
 def tracking_planner(scenario: Scenario) -> TrackingPlanner:
@@ -206,6 +207,6 @@ def compile_run(scenario: Scenario, plant: Any = Plant.MODEL) -> CompiledRun:
         np.zeros(G.N_METRICS),
         np.full((kept, 7 + n_rays), np.nan),
     )
-    return CompiledRun(
-        scenario, plant, spec, initial_state(scenario, plant, vp), scratch(n_rays), outputs
-    )
+    rng = np.random.default_rng(scenario.laser.seed)
+    x0 = initial_state(scenario, plant, vp)
+    return CompiledRun(scenario, plant, spec, x0, scratch(n_rays), outputs, rng)

@@ -232,15 +232,15 @@ class RunEnd(NamedTuple):
     """When (s)."""
 
 
-def drive(spec, x0, scr, out) -> tuple:
+def drive(spec, x0, scr, out, rng) -> tuple:
     """The loop of ``run_loop`` for the stages of ``spec`` from ``x0`` (14,) (assembled once per
     combination of stage records; compiled as one function). Returns the fields of ``RunEnd``
     (times in s)."""
-    return assemble_driver(stage_classes(spec))(spec, x0, scr, out)
+    return assemble_driver(stage_classes(spec))(spec, x0, scr, out, rng)
 
 
 @overload(drive)
-def _drive_compiled(spec, x0, scr, out):  # type: ignore[no-untyped-def]
+def _drive_compiled(spec, x0, scr, out, rng):  # type: ignore[no-untyped-def]
     index = {name: i for i, name in enumerate(RunSpec._fields)}
     classes = tuple(spec.types[index[name]].instance_class for name in STAGE_FIELDS)
     return assemble_driver(classes)
@@ -253,7 +253,8 @@ def assemble_driver(classes: tuple[type, ...]) -> Any:
     sample = KERNELS[classes[0]].sample
     rotor_forces = KERNELS[classes[4]].forces
 
-    def run(spec, x0, scr, out):
+    def run(spec, x0, scr, out, rng):
+        spec, scr, out = borrow_tree(spec), borrow_tree(scr), borrow_tree(out)
         cfg, goal = spec.config, spec.goal
         rows, metrics = out.rows, out.metrics
         n = x0.shape[0]
@@ -285,7 +286,7 @@ def assemble_driver(classes: tuple[type, ...]) -> Any:
         while True:
             t = k * dt
             last = k == cfg.n_steps
-            n_scans += sample(spec.sensor, k, x, spec, scr, out)
+            n_scans += sample(spec.sensor, k, x, spec, scr, out, rng)
             rep[R_FAIL_STATUS] = 0.0
             st_first, st_any = step(system, t, x, dt, work, xn)
             rho = rep[R_RHO]
@@ -352,8 +353,9 @@ def assemble_driver(classes: tuple[type, ...]) -> Any:
 
 
 @njit(cache=True, error_model="numpy")
-def run_loop(spec, x0, scr, out) -> tuple:
+def run_loop(spec, x0, scr, out, rng) -> tuple:
     """Integrate the closed loop of ``spec`` (a ``RunSpec``) from ``x0`` (14,) for
-    ``spec.config.n_steps`` RK4 steps with the scratch ``scr`` and the outputs ``out``
-    (``Outputs``). Returns the fields of ``RunEnd``."""
-    return drive(borrow_tree(spec), x0, borrow_tree(scr), borrow_tree(out))
+    ``spec.config.n_steps`` RK4 steps with the scratch ``scr``, the outputs ``out``
+    (``Outputs``) and the run's own random generator ``rng`` (the laser's noise; kept out of
+    the records the loop passes at every stage). Returns the fields of ``RunEnd``."""
+    return drive(spec, x0, scr, out, rng)

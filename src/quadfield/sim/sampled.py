@@ -29,7 +29,7 @@ from quadfield.sim.compile import compile_run
 from quadfield.sim.driver import RunEnd, _accumulate, _init_metrics, _plausibility
 from quadfield.sim.integrators import rk4, rk4_work
 from quadfield.sim.result import Result
-from quadfield.sim.stages import KERNELS
+from quadfield.sim.stages import KERNELS, LaserSensor, sample
 from quadfield.sim.status import Plant, Reason, Status
 
 
@@ -73,7 +73,8 @@ def simulate_sampled(scenario: Scenario, control_period_s: float) -> Result:
     """Fly ``scenario`` on the model plant with the controller sampled every
     ``control_period_s`` (s) and its inputs held in between (the plant stepped by RK4 at the
     scenario's ``dt_s``). The period must be a whole multiple of ``dt_s`` and divide
-    ``output_dt_s``. Statuses: collided and implausible flag the run; singular and diverged
+    ``output_dt_s`` (and, with the laser, divide its scan period: scans are taken at ticks).
+    Statuses: collided and implausible flag the run; singular and diverged
     stop it (the trapped test is the continuous loop's). Returns a Result like ``simulate``.
     """
     run = compile_run(scenario, Plant.MODEL)
@@ -88,6 +89,14 @@ def simulate_sampled(scenario: Scenario, control_period_s: float) -> Result:
             f"{control_period_s} s must be a whole multiple of dt_s = {sc.dt_s} s and divide "
             f"output_dt_s = {sc.output_dt_s} s",
         )
+    sensor = spec.sensor
+    if isinstance(sensor, LaserSensor) and sensor.params.scan_every % sub != 0:
+        raise InputError(
+            where,
+            "control_period_s",
+            f"{control_period_s} s does not divide the laser's scan period "
+            f"({sensor.params.scan_every * sc.dt_s:g} s): the scans are taken at ticks",
+        )
     cfg, vp, scr = spec.config, run.scenario._vehicle, run.scratch
     period = sub * sc.dt_s
     n_ticks = cfg.n_steps // sub
@@ -99,10 +108,13 @@ def simulate_sampled(scenario: Scenario, control_period_s: float) -> Result:
     _init_metrics(metrics)
     status, reason, value, t_reason = Status.COMPLETED, Reason.NONE, math.nan, math.nan
     stop, stop_value, t_stop = Reason.NONE, math.nan, math.nan
-    n_rows, t = 0, 0.0
+    n_rows, n_scans, t = 0, 0, 0.0
+    xs = np.zeros(S.N_EXTENDED)
     for k in range(n_ticks + 1):
         t = k * period
         last = k == n_ticks
+        xs[: S.N_PLANT], xs[S.U1 :] = x, ctrl
+        n_scans += sample(sensor, k * sub, xs, spec, scr, run.outputs, run.rng)
         st, guard, rho, rho_s, U1, U2, U3, U4 = control_tick(spec, ctrl, x, t, period, scr)
         F = forces(spec.allocation, U1, U2, U3, U4)
         if k % every == 0 and n_rows < rows.shape[0]:
@@ -137,7 +149,7 @@ def simulate_sampled(scenario: Scenario, control_period_s: float) -> Result:
             break
         metrics[G.M_PATH] += float(np.linalg.norm(x[:3] - before[:3]))
     end = RunEnd(
-        n_rows, int(status), t, 0, int(reason), value, t_reason, int(stop), stop_value, t_stop
+        n_rows, int(status), t, n_scans, int(reason), value, t_reason, int(stop), stop_value, t_stop
     )
     from quadfield.sim.simulation import result_of
 

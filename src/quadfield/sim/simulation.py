@@ -23,7 +23,7 @@ def simulate(scenario: Scenario, plant: Plant | str = Plant.MODEL) -> Result:
     with the message ``load_scenario`` gives (``InputError``).
     """
     run = compile_run(scenario, plant)
-    end = RunEnd(*run_loop(run.spec, run.x0, run.scratch, run.outputs))
+    end = RunEnd(*run_loop(run.spec, run.x0, run.scratch, run.outputs, run.rng))
     return result_of(run, end)
 
 

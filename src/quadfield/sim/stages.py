@@ -75,8 +75,6 @@ class LaserSensor(NamedTuple):
     """Ranges (m), noise (m), dropouts, rate (in steps), logging."""
     dirs_B: np.ndarray
     """(n_rays, 3) unit ray directions in the body frame."""
-    rng: np.random.Generator
-    """The run's own random generator for noise and dropouts."""
     radius_m: float
     """Bounding-sphere radius r of the vehicle (m)."""
 
@@ -166,7 +164,7 @@ class ChainPlant(NamedTuple):
 
 
 @_kernel
-def _sample_none(sensor, k, x, spec, scr, out) -> int:
+def _sample_none(sensor, k, x, spec, scr, out, rng) -> int:
     return 0
 
 
@@ -179,12 +177,13 @@ def _sense_exact(sensor, t, outs, spec, scr, want) -> tuple:
 
 
 @njit(cache=True, error_model="numpy")
-def _laser_scan(k, x, xm, sensor, world, sense, ranges, scan_log) -> int:
+def _laser_scan(k, x, xm, sensor, world, sense, ranges, scan_log, rng) -> int:
     """One scan at step ``k`` from position x[:3] and the attitude in ``xm``: the estimate into
-    ``sense``, the scan into ``scan_log`` when it is one to keep. Returns 1 when logged."""
+    ``sense``, the scan into ``scan_log`` when it is one to keep; noise and dropouts from the
+    run's own generator ``rng``. Returns 1 when logged."""
     lp = sensor.params
     tr = attitude_trig(xm[S.PHI], xm[S.THETA], xm[S.PSI])
-    scan(x[0], x[1], x[2], tr, sensor.dirs_B, world.kinds, world.data, lp, sensor.rng, ranges)
+    scan(x[0], x[1], x[2], tr, sensor.dirs_B, world.kinds, world.data, lp, rng, ranges)
     rho_real, gx, gy, gz = nearest_return(ranges, sensor.dirs_B, tr, lp)
     sense[0], sense[1], sense[2], sense[3] = rho_real, gx, gy, gz
     scan_index = k // lp.scan_every
@@ -203,12 +202,12 @@ def _laser_scan(k, x, xm, sensor, world, sense, ranges, scan_log) -> int:
 
 
 @_kernel
-def _sample_laser(sensor, k, x, spec, scr, out) -> int:
+def _sample_laser(sensor, k, x, spec, scr, out, rng) -> int:
     if k % sensor.params.scan_every != 0:
         return 0
     xm = scr.xm
     model_view(spec.plant, x, xm)
-    return _laser_scan(k, x, xm, sensor, spec.world, scr.sense, scr.ranges, out.scan_log)
+    return _laser_scan(k, x, xm, sensor, spec.world, scr.sense, scr.ranges, out.scan_log, rng)
 
 
 @_kernel
@@ -518,9 +517,10 @@ def _slot(name: str, kernel: str, params: str, doc: str) -> Any:
 sample = _slot(
     "sample",
     "sample",
-    "sensor, k, x, spec, scr, out",
+    "sensor, k, x, spec, scr, out, rng",
     """Sensor work at the start of step ``k`` from the state ``x`` (14,) (a laser scan when one
-    is due); returns the number of scans logged into ``out.scan_log`` (0 or 1).""",
+    is due, its noise from the run's generator ``rng``); returns the number of scans logged
+    into ``out.scan_log`` (0 or 1).""",
 )
 rotor_forces = _slot(
     "rotor_forces",
