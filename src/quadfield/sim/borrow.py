@@ -17,8 +17,7 @@ from typing import Any
 
 import numpy as np
 from numba import types
-from numba.core import config
-from numba.core import cgutils
+from numba.core import cgutils, config
 from numba.extending import intrinsic, overload
 
 
@@ -85,8 +84,9 @@ def _keep_alive_compiled(arr):  # type: ignore[no-untyped-def]
     return impl
 
 
-if config.DISABLE_JIT:
-    borrowed_view, keep_alive_now = borrowed, keep_alive
-else:  # the intrinsics themselves: no overload to resolve at every use (faster to compile)
+borrowed_view: Any = borrowed
+keep_alive_now: Any = keep_alive
+if not getattr(config, "DISABLE_JIT", False):
+    # the intrinsics themselves: no overload to resolve at every use (faster to compile)
     borrowed_view, keep_alive_now = _borrowed, _keep_alive
 """``borrowed`` and ``keep_alive`` for compiled code that uses them many times."""
