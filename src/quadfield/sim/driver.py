@@ -94,7 +94,10 @@ def _borrow_impl(typ: Any) -> Any:
         return lambda value: borrowed_view(value)
     if _is_record(typ) and any(_holds_array(t) for t in typ.types):
         cls = typ.instance_class
-        fields = ", ".join(f"borrow_tree(value[{i}])" for i in range(len(typ.types)))
+        fields = ", ".join(
+            f"borrow_tree(value[{i}])" if _holds_array(t) else f"value[{i}]"
+            for i, t in enumerate(typ.types)
+        )
         namespace = {"cls": cls, "borrow_tree": borrow_tree}
         exec(f"def impl(value):\n    return cls({fields})\n", namespace)
         return namespace["impl"]
