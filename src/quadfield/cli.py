@@ -33,9 +33,6 @@ console = Console()
 err_console = Console(stderr=True)
 
 
-PLANTS = ("model", "chain")
-
-
 def _fail(exc: InputError) -> NoReturn:
     """Print the one-line message verbatim (no markup, no emoji) and exit with code 2."""
     err_console.print(Text.assemble(("error:", "bold red"), " ", exc.message), soft_wrap=True)
@@ -166,14 +163,12 @@ def _run(
     view_3d: bool,
 ) -> None:
     from quadfield.scenario.loader import load_scenario
+    from quadfield.sim.compile import as_plant
     from quadfield.sim.simulation import simulate
     from quadfield.viz.background import FigureError
 
     try:
-        if plant not in PLANTS:
-            raise InputError(
-                "--plant", None, f"unknown plant {plant!r}; use one of: {', '.join(PLANTS)}"
-            )
+        as_plant(plant, "--plant", None)
         sc = load_scenario(scenario, sets)
         _make_out(out)
     except InputError as exc:

@@ -153,7 +153,8 @@ def stage_classes(spec: RunSpec) -> tuple[type, ...]:
     return tuple(type(getattr(spec, name)) for name in STAGE_FIELDS)
 
 
-def _stage_classes_of_type(spec_type: Any) -> tuple[type, ...]:
+def stage_classes_of_type(spec_type: Any) -> tuple[type, ...]:
+    """``stage_classes`` (a tuple of shape (6,)) of a compiled ``RunSpec``'s numba type."""
     index = {name: i for i, name in enumerate(RunSpec._fields)}
     return tuple(spec_type.types[index[name]].instance_class for name in STAGE_FIELDS)
 
@@ -162,7 +163,8 @@ def _stage_classes_of_type(spec_type: Any) -> tuple[type, ...]:
 def assemble(classes: tuple[type, ...]) -> SimpleNamespace:
     """The closed loop of one combination of stage records, assembled once from their kernels
     (``stages.KERNELS``): its ``derivative``, which reads sense -> plan -> filter -> control
-    -> allocate -> plant. Compiled code inlines the kernels; the combination is fixed at
+    -> allocate -> plant, and the kernels the driver calls between evaluations (``sample``,
+    the rotor ``forces``). Compiled code inlines the kernels; the combination is fixed at
     compile time."""
     sensor, planner, filt, ctrl, alloc, plant = (KERNELS[c] for c in classes)
     linearized = plant.linearized
@@ -194,7 +196,7 @@ def assemble(classes: tuple[type, ...]) -> SimpleNamespace:
                 rep[R_FAIL_STATUS] = st
                 rep[R_FAIL_VALUE] = guard
         else:
-            U1 = thrust(spec.plant, xs, scr.xm)
+            U1 = thrust(spec.plant, xs, xm)
             U1a, U2a, U3a, U4a = allocate(spec.allocation, U1, U2, U3, U4)
             plant_derivative(spec.plant, xs, tr, v1, v2, v3, v4, U1a, U2a, U3a, U4a, out)
             controller_derivative(spec.controller, xs, Ut1, out)
@@ -208,7 +210,7 @@ def assemble(classes: tuple[type, ...]) -> SimpleNamespace:
             rep[R_U4] = U4a
         return st
 
-    return SimpleNamespace(derivative=derivative)
+    return SimpleNamespace(derivative=derivative, sample=sensor.sample, forces=alloc.forces)
 
 
 def closed_loop_derivative(system, t, x, out, first) -> int:
@@ -220,7 +222,7 @@ def closed_loop_derivative(system, t, x, out, first) -> int:
 
 @overload(closed_loop_derivative)
 def _closed_loop_derivative_compiled(system, t, x, out, first):  # type: ignore[no-untyped-def]
-    return assemble(_stage_classes_of_type(system.types[0])).derivative
+    return assemble(stage_classes_of_type(system.types[0])).derivative
 
 
 @njit(cache=True, error_model="numpy")

@@ -71,16 +71,14 @@ class CompiledRun(NamedTuple):
     """The run's own random generator (laser noise and dropouts), seeded by ``laser.seed``."""
 
 
-def as_plant(plant: Any) -> Plant:
+def as_plant(plant: Any, where: str = "simulate", key: str | None = "plant") -> Plant:
     """``plant`` ("model", "chain" or a ``Plant``) as a ``Plant`` (its state: 14 entries, SI);
-    InputError otherwise."""
+    InputError naming ``where`` and ``key`` otherwise."""
     try:
         return Plant(plant)
     except ValueError:
         names = ", ".join(p.value for p in Plant)
-        raise InputError(
-            "simulate", "plant", f"unknown plant {plant!r}; use one of: {names}"
-        ) from None
+        raise InputError(where, key, f"unknown plant {plant!r}; use one of: {names}") from None
 
 
 def loop_config(scenario: Scenario, vp: Any) -> LoopConfig:

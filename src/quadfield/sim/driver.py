@@ -36,14 +36,12 @@ from quadfield.sim.closed_loop import (
     R_U3,
     R_U4,
     R_UT1,
-    STAGE_FIELDS,
     ClosedLoop,
-    RunSpec,
     assemble,
     stage_classes,
+    stage_classes_of_type,
 )
 from quadfield.sim.integrators import Rk4Work, rk4
-from quadfield.sim.stages import KERNELS
 from quadfield.sim.status import Reason, Status
 
 _COMPLETED = int(Status.COMPLETED)
@@ -244,17 +242,14 @@ def drive(spec, x0, scr, out, rng) -> tuple:
 
 @overload(drive)
 def _drive_compiled(spec, x0, scr, out, rng):  # type: ignore[no-untyped-def]
-    index = {name: i for i, name in enumerate(RunSpec._fields)}
-    classes = tuple(spec.types[index[name]].instance_class for name in STAGE_FIELDS)
-    return assemble_driver(classes)
+    return assemble_driver(stage_classes_of_type(spec))
 
 
 @functools.cache
 def assemble_driver(classes: tuple[type, ...]) -> Any:
     """The driver loop for one combination of stage records (``STAGE_FIELDS`` order)."""
-    step = rk4(assemble(classes).derivative)
-    sample = KERNELS[classes[0]].sample
-    rotor_forces = KERNELS[classes[4]].forces
+    loop = assemble(classes)
+    step, sample, rotor_forces = rk4(loop.derivative), loop.sample, loop.forces
 
     def run(spec, x0, scr, out, rng):
         spec, scr, out = borrow_tree(spec), borrow_tree(scr), borrow_tree(out)

@@ -7,14 +7,16 @@ The loop is the report's block diagram (design §11), read in this order at ever
 Each stage is a ``NamedTuple`` record holding its parameters (``ExactSensor``,
 ``LaserSensor``, ``FieldPlanner``, ``TrackingPlanner``, ``NoFilter``,
 ``FeedbackLinearization``, ``Allocation``, ``RotorClamp``, ``ModelPlant``, ``ChainPlant``).
-``KERNELS`` maps each record type to its kernels, once. The slot functions below (``sense``,
-``plan``, ...) call the kernel of the record they are given; in compiled code the record's
-*type* picks the kernel at compile time (an inlined overload), so the compiled loop holds no
-run-time branch on options and the on-disk kernel cache works as for any other function.
-Called from Python (``NUMBA_DISABLE_JIT=1``) the same slots dispatch by ``type(record)``.
+``KERNELS`` maps each record type to its kernels, once; ``sim.closed_loop.assemble`` builds the
+loop of one combination of record types from them, so the record *types* pick the kernels at
+compile time: the compiled loop holds no run-time branch on options and the on-disk kernel
+cache works as for any other function. The few slot functions below (``sample``,
+``model_view``) do the same for code outside the assembled loop: by the record's type in
+compiled code (an inlined overload), by ``type(record)`` from Python.
 
-Adding a stage: write its record and its kernel here and add one line to ``KERNELS``; the
-compile step (``sim.compile``) decides when a scenario uses it.
+Adding a stage: write its record and its kernels here, add one line to ``KERNELS`` and the
+record to its slot in ``SLOTS``; the compile step (``sim.compile``) decides when a scenario
+uses it.
 
 Kernel arguments: ``t`` time (s); ``xs`` the integrated state (14,) of plant and controller
 (``model.state`` layout); ``outs`` (4, 4) the outputs x, y, z, psi and their derivatives 0..3
@@ -510,9 +512,9 @@ def _slot(name: str, kernel: str, params: str, doc: str) -> Any:
 
 
 # ---------------------------------------------------------------------------------------------
-# the slots the driver calls between the loop's evaluations (the loop itself is assembled
-# from the kernels directly, see ``sim.closed_loop``); each resolves its kernel from the
-# record's type
+# the slots code outside the assembled loop calls (the driver's sampling through
+# ``assemble``, the sampled loop, a kernel that needs another stage's); each resolves its kernel
+# from the record's type
 
 sample = _slot(
     "sample",
@@ -522,21 +524,9 @@ sample = _slot(
     is due, its noise from the run's generator ``rng``); returns the number of scans logged
     into ``out.scan_log`` (0 or 1).""",
 )
-rotor_forces = _slot(
-    "rotor_forces",
-    "forces",
-    "alloc, U1, U2, U3, U4",
-    """The rotor forces F1..F4 (N) of the applied inputs (N).""",
-)
 model_view = _slot(
     "model_view",
     "model_view",
     "plant, xs, xm",
     """The model's 14 signals (``model.state`` layout, SI) of the state ``xs`` into ``xm``.""",
-)
-allocate = _slot(
-    "allocate",
-    "allocate",
-    "alloc, U1, U2, U3, U4",
-    """The inputs (U1..U4, N) the plant gets for the commanded inputs (N).""",
 )

@@ -28,12 +28,14 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any, NamedTuple
 
+from quadfield.sim.status import Plant
+
 try:
     import fcntl
 except ImportError:  # not POSIX: no lock, so one worker
     fcntl = None  # type: ignore[assignment]
 
-PLANTS = ("model", "chain")
+PLANTS = tuple(plant.value for plant in Plant)
 """The plants the combinations are flown on."""
 SCENARIO = "report-sim1"
 """The built-in scenario flown (its obstacles, vehicle and gains give the record types)."""
