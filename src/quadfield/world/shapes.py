@@ -185,21 +185,33 @@ def _cylinder_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
     return d_axial, sign * ax, sign * ay, sign * az
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _to_box_frame(row: tuple, x: float, y: float, z: float) -> tuple:
+    """A world vector in the frame of a BOX row (16-tuple): R^T (x, y, z)."""
+    r = BOX_ROTATION
+    return (
+        row[r] * x + row[r + 3] * y + row[r + 6] * z,
+        row[r + 1] * x + row[r + 4] * y + row[r + 7] * z,
+        row[r + 2] * x + row[r + 5] * y + row[r + 8] * z,
+    )
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _box_point(row: tuple, px: float, py: float, pz: float) -> tuple:
+    """Box-frame coordinates (m) of the point p (m) relative to a BOX row's centre."""
+    c = BOX_CENTER
+    return _to_box_frame(row, px - row[c], py - row[c + 1], pz - row[c + 2])
+
+
 @njit(cache=True, error_model="numpy")
 def _box_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
     """Exact signed distance (m) and unit gradient for a BOX row (16-tuple).
 
     Outside: distance to the box; inside: minus the distance to the nearest face (ties go to
     the first axis, a zero coordinate to the + face)."""
-    c, h, r = BOX_CENTER, BOX_HALF, BOX_ROTATION
+    h = BOX_HALF
     hx, hy, hz = row[h], row[h + 1], row[h + 2]
-    r00, r01, r02 = row[r], row[r + 1], row[r + 2]
-    r10, r11, r12 = row[r + 3], row[r + 4], row[r + 5]
-    r20, r21, r22 = row[r + 6], row[r + 7], row[r + 8]
-    wx, wy, wz = px - row[c], py - row[c + 1], pz - row[c + 2]
-    qx = r00 * wx + r10 * wy + r20 * wz  # box-frame coordinates: R^T w
-    qy = r01 * wx + r11 * wy + r21 * wz
-    qz = r02 * wx + r12 * wy + r22 * wz
+    qx, qy, qz = _box_point(row, px, py, pz)
     sx = 1.0 if qx >= 0.0 else -1.0
     sy = 1.0 if qy >= 0.0 else -1.0
     sz = 1.0 if qz >= 0.0 else -1.0
@@ -214,11 +226,12 @@ def _box_distance(row: tuple, px: float, py: float, pz: float) -> tuple:
         d, gx, gy, gz = ey, 0.0, sy, 0.0
     else:
         d, gx, gy, gz = ez, 0.0, 0.0, sz
+    r = BOX_ROTATION
     return (
         d,
-        r00 * gx + r01 * gy + r02 * gz,
-        r10 * gx + r11 * gy + r12 * gz,
-        r20 * gx + r21 * gy + r22 * gz,
+        row[r] * gx + row[r + 1] * gy + row[r + 2] * gz,
+        row[r + 3] * gx + row[r + 4] * gy + row[r + 5] * gz,
+        row[r + 6] * gx + row[r + 7] * gy + row[r + 8] * gz,
     )
 
 
@@ -400,20 +413,12 @@ def _box_ray(
     dz: float,
 ) -> float:
     """Entry distance (m) of the ray into a BOX row (16-tuple) by slabs in the box frame."""
-    c, h, r = BOX_CENTER, BOX_HALF, BOX_ROTATION
+    h = BOX_HALF
     hx, hy, hz = row[h], row[h + 1], row[h + 2]
-    r00, r01, r02 = row[r], row[r + 1], row[r + 2]
-    r10, r11, r12 = row[r + 3], row[r + 4], row[r + 5]
-    r20, r21, r22 = row[r + 6], row[r + 7], row[r + 8]
-    wx, wy, wz = ox - row[c], oy - row[c + 1], oz - row[c + 2]
-    lox = r00 * wx + r10 * wy + r20 * wz
-    loy = r01 * wx + r11 * wy + r21 * wz
-    loz = r02 * wx + r12 * wy + r22 * wz
+    lox, loy, loz = _box_point(row, ox, oy, oz)
     if abs(lox) <= hx and abs(loy) <= hy and abs(loz) <= hz:
         return 0.0
-    ldx = r00 * dx + r10 * dy + r20 * dz
-    ldy = r01 * dx + r11 * dy + r21 * dz
-    ldz = r02 * dx + r12 * dy + r22 * dz
+    ldx, ldy, ldz = _to_box_frame(row, dx, dy, dz)
     t_lo, t_hi = _slab(lox, ldx, hx, -math.inf, math.inf)
     t_lo, t_hi = _slab(loy, ldy, hy, t_lo, t_hi)
     t_lo, t_hi = _slab(loz, ldz, hz, t_lo, t_hi)
