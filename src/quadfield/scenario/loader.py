@@ -182,31 +182,18 @@ def input_error(exc: ValidationError, where: str) -> InputError:
     return InputError(where, key or None, msg)
 
 
-def validate(raw: dict[str, Any], where: str) -> Scenario:
-    """A Scenario from a plain dict (as read from TOML), every check run; ``where`` names it
-    in errors. Raises InputError."""
-    raw = dict(raw)
-    laser = raw.get("laser")
-    if isinstance(laser, dict) and laser.get("preset") == "authors":
-        raw["laser"] = {**AUTHORS_LASER, **laser}
-    try:
-        return Scenario.model_validate(raw)
-    except ValidationError as exc:
-        raise input_error(exc, where) from None
-
-
 def checked(scenario: Scenario) -> Scenario:
     """``scenario`` itself when its validation still holds, else it validated afresh (an
     object made by ``model_copy`` or ``model_construct`` skipped validation). Raises
     InputError as ``load_scenario`` does."""
-    if isinstance(scenario, Scenario) and scenario._checked == id(scenario):
-        return scenario
     if not isinstance(scenario, Scenario):
         raise InputError(
             "simulate", "scenario", f"expected a Scenario, got {type(scenario).__name__}"
         )
+    if scenario._checked == id(scenario):
+        return scenario
     raw = scenario.model_dump(mode="python", exclude_none=True)
-    return validate(raw, f"scenario '{scenario.name}'")
+    return scenario_from_dict(raw, f"scenario '{scenario.name}'")
 
 
 def derive(scenario: Scenario, overrides: dict[str, Any]) -> Scenario:
@@ -223,7 +210,7 @@ def derive(scenario: Scenario, overrides: dict[str, Any]) -> Scenario:
         if not isinstance(key, str):
             raise InputError(where, None, f"override key {key!r} is not a string")
         set_key(raw, key, value, where)
-    return validate(raw, where)
+    return scenario_from_dict(raw, where)
 
 
 def load_scenario(
@@ -241,9 +228,16 @@ def load_scenario(
 
 
 def scenario_from_dict(raw: dict[str, Any], where: str) -> Scenario:
-    """Validate a scenario given as a plain dict (as read from TOML); ``where`` names it in
-    errors. Raises InputError like ``load_scenario``."""
-    return validate(raw, where)
+    """Validate a scenario given as a plain dict (as read from TOML), every check run;
+    ``where`` names it in errors. Raises InputError like ``load_scenario``."""
+    raw = dict(raw)
+    laser = raw.get("laser")
+    if isinstance(laser, dict) and laser.get("preset") == "authors":
+        raw["laser"] = {**AUTHORS_LASER, **laser}
+    try:
+        return Scenario.model_validate(raw)
+    except ValidationError as exc:
+        raise input_error(exc, where) from None
 
 
 def scenario_to_toml(scenario: Scenario) -> str:
