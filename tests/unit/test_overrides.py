@@ -146,7 +146,7 @@ def test_new_table_from_dotted_keys():
     )
     assert sc.guidance == "tracking"
     assert sc.tracking.reference.position_m == (1.0, 1.0, 7.0)
-    assert sc.tracking.poles_yaw == [(-2.0, 1.0), (-2.0, -1.0)]
+    assert sc.tracking.poles_yaw == ((-2.0, 1.0), (-2.0, -1.0))  # a tuple: immutable
 
 
 def test_inline_table_value():

@@ -478,7 +478,12 @@ def test_unknown_key_with_a_newline_is_one_line(tmp_path):
 
 
 def test_unstable_gains_message_is_one_line(tmp_path):
+    # beyond the gains' bound (1e6) the bound refuses it; within it, the stability rule
     path = write_toml(tmp_path, with_changes(BASE_SIM1, {"gains.k_acc": 133333333333333.33}))
+    err = load_error(path)
+    assert err.key == "gains.k_acc"
+    assert "\n" not in err.message
+    path = write_toml(tmp_path, with_changes(BASE_SIM1, {"gains.k_acc": 0.0}))
     err = load_error(path)
     assert err.key == "gains"
     assert "\n" not in err.message

@@ -9,6 +9,8 @@ validates is what runs.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -95,7 +97,7 @@ def field_gains(scenario: Scenario) -> FieldGains:
     )
 
 
-def as_poles(poles: list[Any]) -> np.ndarray:
+def as_poles(poles: Sequence[Any]) -> np.ndarray:
     """Scenario poles (numbers or [re, im], rad/s) as a complex array."""
     return np.array([complex(p[0], p[1]) if isinstance(p, tuple | list) else p for p in poles])
 
@@ -302,6 +304,30 @@ def _check_rotor_limits(scenario: Scenario) -> None:
         )
 
 
+def _check_navigation(scenario: Scenario) -> None:
+    """The repulsion's influence distance must exceed its floor, or it turns into attraction."""
+    nav = scenario.navigation
+    if not nav.rho_max_m > nav.rho_floor_m:
+        raise ScenarioCheckError(
+            "navigation.rho_max_m",
+            f"{nav.rho_max_m} m must exceed rho_floor_m = {nav.rho_floor_m} m (below it the "
+            "repulsion would attract)",
+        )
+
+
+def _check_within_divergence(scenario: Scenario) -> None:
+    """Start and goal must lie within ``limits.divergence_m`` of the origin: the run's
+    divergence guard measures the distance from the origin (design §12)."""
+    limit = scenario.limits.divergence_m
+    for label, pose in (("start", scenario.start), ("goal", scenario.goal)):
+        far = math.hypot(*pose.position_m)
+        if not far < limit:
+            raise ScenarioCheckError(
+                f"{label}.position_m",
+                f"lies {far:.6g} m from the origin, not within limits.divergence_m = {limit:g} m",
+            )
+
+
 def _check_places(scenario: Scenario, kinds: np.ndarray, data: np.ndarray) -> None:
     radius = scenario.navigation.radius_m
     distance = getattr(distance_to, "py_func", distance_to)
@@ -326,6 +352,8 @@ def check_scenario(scenario: Scenario) -> VehicleParams:
     _check_reference(scenario)
     _check_laser(scenario)
     _check_rotor_limits(scenario)
+    _check_navigation(scenario)
+    _check_within_divergence(scenario)
     kinds, data = obstacle_arrays(scenario)
     _check_places(scenario, kinds, data)
     return vp

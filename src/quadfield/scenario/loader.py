@@ -11,7 +11,15 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from quadfield.errors import InputError
+from quadfield.errors import (
+    MAX_NESTING,
+    InputError,
+    brief,
+    check_nesting,
+    is_regular_file,
+    path_exists,
+    read_text,
+)
 from quadfield.scenario import toml_writer
 from quadfield.scenario.checks import ScenarioCheckError
 from quadfield.scenario.schema import Scenario
@@ -37,6 +45,22 @@ def builtin_names() -> list[str]:
     return sorted(files + list(_DERIVED))
 
 
+MAX_INDEX_DIGITS = 9
+"""Longest list index accepted in a dotted key (digits)."""
+
+
+def _parse_toml(text: str, where: str) -> dict[str, Any]:
+    """``text`` parsed as TOML, nesting checked; every failure one InputError on ``where``."""
+    try:
+        data = tomllib.loads(text)
+    except RecursionError:
+        raise InputError(where, None, f"nested deeper than {MAX_NESTING} levels") from None
+    except ValueError as exc:  # TOMLDecodeError, or an integer of more than 4300 digits
+        raise InputError(where, None, f"invalid TOML: {exc}") from None
+    check_nesting(data, where)
+    return data
+
+
 def _builtin_raw(name: str) -> dict[str, Any]:
     if name in _DERIVED:
         base, what = _DERIVED[name]
@@ -45,63 +69,106 @@ def _builtin_raw(name: str) -> dict[str, Any]:
         raw["description"] = raw["description"].split(";")[0] + f"; {what}."
         raw["gains"] = {**raw.get("gains", {}), **FIGURES_GAINS}
         return raw
-    file = _builtin_folder() / f"{name}.toml"
-    if not file.is_file():
+    if name not in builtin_names():
         raise InputError(
             f"scenario '{name}'",
             None,
             f"no such file and no built-in of that name; built-ins: {', '.join(builtin_names())}",
         )
-    return tomllib.loads(file.read_text())
+    file = _builtin_folder() / f"{name}.toml"
+    return _parse_toml(file.read_text(encoding="utf-8"), f"built-in scenario '{name}'")
+
+
+def _name_or_path(name_or_path: Any, where: str) -> str | Path:
+    """``name_or_path`` checked to be a str or a Path; InputError otherwise."""
+    if isinstance(name_or_path, str | Path):
+        return name_or_path
+    raise InputError(
+        where,
+        None,
+        f"expected a scenario name or a path (str or Path), got {type(name_or_path).__name__}",
+    )
 
 
 def read_raw(name_or_path: str | Path) -> tuple[dict[str, Any], str]:
-    """The scenario as a plain dict and a label naming where it came from."""
+    """The scenario as a plain dict and a label naming where it came from.
+
+    A path must name a regular file of at most ``errors.MAX_FILE_BYTES`` of UTF-8 TOML, nested
+    at most ``errors.MAX_NESTING`` levels; anything else is one InputError."""
+    name_or_path = _name_or_path(name_or_path, "scenario")
     path = Path(name_or_path)
-    if path.is_file():
-        try:
-            return tomllib.loads(path.read_text()), str(path)
-        except tomllib.TOMLDecodeError as exc:
-            raise InputError(str(path), None, f"invalid TOML: {exc}") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise InputError(str(path), None, f"cannot read: {exc}") from None
-    if path.suffix == ".toml" or "/" in str(name_or_path):
-        raise InputError(str(path), None, "no such scenario file")
+    if is_regular_file(path) or (path_exists(path) and path.suffix == ".toml"):
+        where = str(path)
+        return _parse_toml(read_text(path, where, what="scenario file"), where), where
+    if path.suffix == ".toml" or "/" in str(name_or_path) or path_exists(path):
+        where = str(path)
+        read_text(path, where, what="scenario file")  # names the problem: missing, a FIFO ...
+        raise InputError(where, None, "not a regular file")  # pragma: no cover
     return _builtin_raw(str(name_or_path)), f"built-in scenario '{name_or_path}'"
 
 
-def parse_value(text: str) -> Any:
-    """A ``--set`` value: any TOML value (``3``, ``[1, 2]``, ``"x"``, ``true``), else the string."""
+def parse_value(text: str, where: str = "--set") -> Any:
+    """A ``--set`` value: any TOML value (``3``, ``[1, 2]``, ``"x"``, ``true``), else the string.
+
+    A value nested deeper than ``errors.MAX_NESTING`` levels or holding an integer of more than
+    4300 digits is one InputError naming ``where``."""
+    if not isinstance(text, str):
+        raise InputError(where, None, f"expected text, got {type(text).__name__}")
     try:
-        return tomllib.loads(f"v = {text}")["v"]
+        value = tomllib.loads(f"v = {text}")["v"]
+    except RecursionError:
+        raise InputError(where, None, f"nested deeper than {MAX_NESTING} levels") from None
     except tomllib.TOMLDecodeError:
         return text
+    except ValueError as exc:  # an integer of more than 4300 digits
+        raise InputError(where, None, f"invalid value: {exc}") from None
+    check_nesting(value, where)
+    return value
 
 
 def apply_override(raw: dict[str, Any], assignment: str, where: str) -> None:
     """Apply one ``key=value`` (dotted key, integer parts index lists) to ``raw`` in place."""
+    if not isinstance(assignment, str):
+        raise InputError(
+            where, None, f"an override must be text 'key=value', got {type(assignment).__name__}"
+        )
     key, sep, text = assignment.partition("=")
     key = key.strip()
     if not sep or not key:
         raise InputError(where, None, f"--set '{assignment}' is not key=value")
-    set_key(raw, key, parse_value(text.strip()), where)
+    set_key(raw, key, parse_value(text.strip(), where), where)
+
+
+def _index(part: str) -> int | None:
+    """A dotted-key part as a list index: ASCII digits only, at most ``MAX_INDEX_DIGITS``."""
+    if part.isascii() and part.isdigit() and len(part) <= MAX_INDEX_DIGITS:
+        return int(part)
+    return None
 
 
 def set_key(raw: dict[str, Any], key: str, value: Any, where: str) -> None:
     """Set the dotted ``key`` (integer parts index lists) of ``raw`` to ``value`` in place."""
+    if not isinstance(key, str):
+        raise InputError(where, None, f"override key {brief(key)} is not a string")
+    check_nesting(value, where, key)
     node: Any = raw
     parts = key.split(".")
+    if len(parts) > MAX_NESTING:
+        raise InputError(where, key, f"--set: more than {MAX_NESTING} parts")
     for i, part in enumerate(parts):
         last = i == len(parts) - 1
-        if isinstance(node, list):
-            if not part.isdigit() or int(part) >= len(node):
+        if isinstance(node, list | tuple):
+            index = _index(part)
+            if index is None or index >= len(node):
                 raise InputError(
                     where, key, f"--set: '{part}' is not an index of a list of {len(node)}"
                 )
+            if isinstance(node, tuple):
+                raise InputError(where, key, "--set: cannot change a tuple")  # pragma: no cover
             if last:
-                node[int(part)] = value
+                node[index] = value
             else:
-                node = node[int(part)]
+                node = node[index]
         elif isinstance(node, dict):
             if last:
                 node[part] = value
@@ -154,6 +221,14 @@ def _location(raw_loc: list[Any]) -> str:
     return ".".join(loc)
 
 
+_BOUND_WORDS = {
+    "greater_than": ("gt", "greater than"),
+    "greater_than_equal": ("ge", "greater than or equal to"),
+    "less_than": ("lt", "less than"),
+    "less_than_equal": ("le", "less than or equal to"),
+}
+
+
 def _problem(err: Any) -> tuple[str, str]:
     """(dotted key, problem) of one pydantic error."""
     cause = (err.get("ctx") or {}).get("error")
@@ -162,10 +237,13 @@ def _problem(err: Any) -> tuple[str, str]:
         key = ".".join(k for k in (prefix, cause.key or "") if k)
         return key, cause.problem
     msg = err["msg"]
+    bound = _BOUND_WORDS.get(err["type"])
+    if bound is not None:  # the bound in %g, not pydantic's long decimal
+        msg = f"Input should be {bound[1]} {err['ctx'][bound[0]]:g}"
     if err["type"] == "extra_forbidden":
         msg = "unknown key"
     elif "input" in err and err["type"] not in ("missing",):
-        msg = f"{msg} (got {err['input']!r})"
+        msg = f"{msg} (got {brief(err['input'])})"
     return _location(list(err["loc"])), msg
 
 
@@ -190,7 +268,7 @@ def checked(scenario: Scenario) -> Scenario:
         raise InputError(
             "simulate", "scenario", f"expected a Scenario, got {type(scenario).__name__}"
         )
-    if scenario._checked == id(scenario):
+    if scenario.is_checked():
         return scenario
     raw = scenario.model_dump(mode="python", exclude_none=True)
     return scenario_from_dict(raw, f"scenario '{scenario.name}'")
@@ -207,8 +285,6 @@ def derive(scenario: Scenario, overrides: dict[str, Any]) -> Scenario:
         )
     raw = scenario.model_dump(mode="json", exclude_none=True)
     for key, value in overrides.items():
-        if not isinstance(key, str):
-            raise InputError(where, None, f"override key {key!r} is not a string")
         set_key(raw, key, value, where)
     return scenario_from_dict(raw, where)
 
@@ -218,9 +294,17 @@ def load_scenario(
 ) -> Scenario:
     """Load a scenario by built-in name or TOML path, apply ``key=value`` overrides, validate.
 
-    Raises InputError with one message naming the file, the key and the problem.
+    ``overrides`` is a list or tuple of ``"key=value"`` texts (not one text). Raises InputError
+    with one message naming the file, the key and the problem.
     """
     raw, where = read_raw(name_or_path)
+    if not isinstance(overrides, list | tuple):
+        raise InputError(
+            where,
+            None,
+            "overrides must be a list of 'key=value' texts, got "
+            f"{type(overrides).__name__} {brief(overrides)}",
+        )
     raw = copy.deepcopy(raw)
     for assignment in overrides:
         apply_override(raw, assignment, where)
@@ -230,6 +314,9 @@ def load_scenario(
 def scenario_from_dict(raw: dict[str, Any], where: str) -> Scenario:
     """Validate a scenario given as a plain dict (as read from TOML), every check run;
     ``where`` names it in errors. Raises InputError like ``load_scenario``."""
+    if not isinstance(raw, dict):
+        raise InputError(where, None, f"expected a table of keys, got {type(raw).__name__}")
+    check_nesting(raw, where)
     raw = dict(raw)
     laser = raw.get("laser")
     if isinstance(laser, dict) and laser.get("preset") == "authors":
@@ -238,6 +325,8 @@ def scenario_from_dict(raw: dict[str, Any], where: str) -> Scenario:
         return Scenario.model_validate(raw)
     except ValidationError as exc:
         raise input_error(exc, where) from None
+    except RecursionError:  # pragma: no cover - the nesting check comes first
+        raise InputError(where, None, f"nested deeper than {MAX_NESTING} levels") from None
 
 
 def scenario_to_toml(scenario: Scenario) -> str:

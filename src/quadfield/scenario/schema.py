@@ -2,6 +2,12 @@
 
 Every length is in m, angle in rad, time in s. A scenario is the whole description of one run:
 vehicle, start and goal, gains, obstacles, sensing, guidance, duration and steps.
+
+Every numeric key has a bounded domain (``bounded``; the bounds are in ``world.domain``, design
+§9 and §13): coordinates and sizes within the world's limit, times, gains, rates and poles
+within theirs, so nothing downstream can overflow, divide by zero or make NaN. A validated
+scenario is immutable all the way down: its lists (obstacles, waypoints, times, poles) are
+tuples of frozen models.
 """
 
 from __future__ import annotations
@@ -10,18 +16,112 @@ import math
 from enum import StrEnum
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, create_model, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    create_model,
+    model_validator,
+)
+from pydantic_core import PydanticCustomError
 
 from quadfield.vehicles.params import FIELDS as VEHICLE_FIELDS
+from quadfield.world.domain import (
+    MAX_ANGLE_RAD,
+    MAX_DIRECTION,
+    MAX_DIVERGENCE_M,
+    MAX_RATE,
+    MAX_TIME_S,
+    MIN_DIRECTION,
+    MIN_RATE_HZ,
+    MIN_SIZE_M,
+    WORLD_LIMIT_M,
+)
 
+MIN_RHO_FLOOR_M = 1e-6
+"""Smallest ``navigation.rho_floor_m`` (m): the repulsion k_r / rho^3 stays finite."""
+MAX_NAME_CHARS = 256
+"""Longest scenario name (characters)."""
+MAX_DESCRIPTION_CHARS = 10_000
+"""Longest scenario description (characters)."""
+MAX_OBSTACLES = 1_000_000
+"""Most obstacles in one scenario."""
+
+
+def _at_least(floor: float) -> Any:
+    """A validator refusing values below ``floor`` (after the type's own > 0 bound)."""
+
+    def check(value: float) -> float:
+        if value < floor:
+            raise PydanticCustomError(
+                "too_small",
+                "Input should be greater than or equal to {floor}",
+                {"floor": f"{floor:g}"},
+            )
+        return value
+
+    return AfterValidator(check)
+
+
+# Every numeric key of a scenario has one of these bounded types (design §13): within them no
+# arithmetic downstream can overflow, divide by zero or make NaN. Numbers are strict: int or
+# float in the file, never a string or a bool.
 Num = Annotated[float, Field(strict=True)]
-"""A number: int or float in the file, never a string or a bool."""
-Vec3 = tuple[Num, Num, Num]
-Vec2 = tuple[Num, Num]
-Positive = Annotated[float, Field(gt=0, strict=True)]
-NonNegative = Annotated[float, Field(ge=0, strict=True)]
-Yaw = Annotated[float, Field(ge=-100.0, le=100.0, strict=True)]
-"""A yaw angle (rad); within +-100 rad so that wrapping stays exact."""
+"""A number, unbounded: only for values bounded by other means (vehicle overrides, checked
+against the preset's bounds)."""
+Coordinate = Annotated[float, Field(strict=True, ge=-WORLD_LIMIT_M, le=WORLD_LIMIT_M)]
+"""A coordinate (m) within the world's limit (``world.domain``)."""
+Size = Annotated[float, Field(strict=True, gt=0, le=WORLD_LIMIT_M), _at_least(MIN_SIZE_M)]
+"""An obstacle size: radius, full size or length (m), in [MIN_SIZE_M, WORLD_LIMIT_M]."""
+Length = Annotated[float, Field(strict=True, ge=0, le=WORLD_LIMIT_M)]
+"""A non-negative distance (m)."""
+PositiveLength = Annotated[float, Field(strict=True, gt=0, le=WORLD_LIMIT_M)]
+"""A positive distance (m)."""
+RhoFloor = Annotated[float, Field(strict=True, gt=0, le=WORLD_LIMIT_M), _at_least(MIN_RHO_FLOOR_M)]
+"""The repulsion's floor of rho (m), at least MIN_RHO_FLOOR_M."""
+Divergence = Annotated[float, Field(strict=True, gt=0, le=MAX_DIVERGENCE_M)]
+"""The divergence radius (m)."""
+Angle = Annotated[float, Field(strict=True, ge=-MAX_ANGLE_RAD, le=MAX_ANGLE_RAD)]
+"""An angle (rad) within +-100 rad, so that wrapping stays exact."""
+PositiveAngle = Annotated[float, Field(strict=True, gt=0, le=MAX_ANGLE_RAD)]
+"""A positive angle (rad), at most 100 rad."""
+Yaw = Angle
+Time = Annotated[float, Field(strict=True, gt=0, le=MAX_TIME_S)]
+"""A positive time (s), at most MAX_TIME_S."""
+TimeOffset = Annotated[float, Field(strict=True, ge=0, le=MAX_TIME_S)]
+"""A non-negative time (s), at most MAX_TIME_S."""
+Instant = Annotated[float, Field(strict=True, ge=-MAX_TIME_S, le=MAX_TIME_S)]
+"""A time of any sign (s), within MAX_TIME_S."""
+Gain = Annotated[float, Field(strict=True, ge=0, le=MAX_RATE)]
+"""A non-negative gain (SI, see each key), at most MAX_RATE."""
+PositiveRate = Annotated[float, Field(strict=True, gt=0, le=MAX_RATE)]
+"""A positive speed, rate, force or ratio (SI), at most MAX_RATE."""
+SampleRate = Annotated[float, Field(strict=True, gt=0, le=MAX_RATE), _at_least(MIN_RATE_HZ)]
+"""A sample rate (Hz) in [MIN_RATE_HZ, MAX_RATE]."""
+Signed = Annotated[float, Field(strict=True, ge=-MAX_RATE, le=MAX_RATE)]
+"""A value of any sign within MAX_RATE: a pole's part (rad/s), a force (N)."""
+PoleValue = Signed
+Vec3 = tuple[Coordinate, Coordinate, Coordinate]
+Vec2 = tuple[Coordinate, Coordinate]
+
+
+def _direction(vector: tuple[float, float, float]) -> tuple[float, float, float]:
+    """An axis or normal whose length lies in [MIN_DIRECTION, MAX_DIRECTION]."""
+    norm = math.sqrt(sum(v * v for v in vector))
+    if not MIN_DIRECTION <= norm <= MAX_DIRECTION:
+        raise PydanticCustomError(
+            "direction_length",
+            "its length {norm:.3g} must lie in [{low:g}, {high:g}] (it is normalised)",
+            {"norm": norm, "low": MIN_DIRECTION, "high": MAX_DIRECTION},
+        )
+    return vector
+
+
+Direction = Annotated[Vec3, AfterValidator(_direction)]
+"""An axis or normal vector: components within the world's limit, length in
+[MIN_DIRECTION, MAX_DIRECTION] (normalised where it is used)."""
 
 
 class Sensing(StrEnum):
@@ -52,7 +152,7 @@ class Pose(Strict):
     """A configuration p = [x, y, z, psi] of the vehicle."""
 
     position_m: Vec3
-    yaw_rad: Yaw = 0.0
+    yaw_rad: Angle = 0.0
 
 
 VehicleOverrides = create_model(
@@ -66,28 +166,28 @@ VehicleOverrides = create_model(
 class Vehicle(VehicleOverrides):  # type: ignore[misc,valid-type]
     """A vehicle preset (shipped name or TOML path) with optional per-parameter overrides."""
 
-    preset: str = "report"
+    preset: Annotated[str, Field(max_length=4096)] = "report"
 
 
 class Gains(Strict):
     """Potential-field and damping gains (report §5 table; design §4 names)."""
 
-    k_a: NonNegative = 3.0
-    k_r: NonNegative = 5.0
-    k_y: NonNegative = 3.0
-    k_vel: NonNegative = 40.0
-    k_acc: NonNegative = 20.0
-    k_jerk: NonNegative = 10.0
-    k_psi: NonNegative = 8.0
+    k_a: Gain = 3.0
+    k_r: Gain = 5.0
+    k_y: Gain = 3.0
+    k_vel: Gain = 40.0
+    k_acc: Gain = 20.0
+    k_jerk: Gain = 10.0
+    k_psi: Gain = 8.0
 
 
 class Navigation(Strict):
     """Repulsion settings: influence distance, vehicle bounding sphere, obstacle rule."""
 
-    rho_max_m: Positive = 3.0
-    radius_m: NonNegative = 0.5
+    rho_max_m: PositiveLength = 3.0
+    radius_m: Length = 0.5
     repulsion: Literal["nearest", "sum"] = "nearest"
-    rho_floor_m: Positive = 1e-3
+    rho_floor_m: RhoFloor = 1e-3
 
 
 class Sphere(Strict):
@@ -95,7 +195,7 @@ class Sphere(Strict):
 
     type: Literal["sphere"]
     center_m: Vec3
-    radius_m: Positive
+    radius_m: Size
 
 
 class Cylinder(Strict):
@@ -104,9 +204,9 @@ class Cylinder(Strict):
 
     type: Literal["cylinder"]
     center_m: Vec2 | Vec3
-    radius_m: Positive
-    axis: Vec3 = (0.0, 0.0, 1.0)
-    length_m: Positive | None = None
+    radius_m: Size
+    axis: Direction = (0.0, 0.0, 1.0)
+    length_m: Size | None = None
 
 
 class Box(Strict):
@@ -114,9 +214,9 @@ class Box(Strict):
 
     type: Literal["box"]
     center_m: Vec3
-    size_m: tuple[Positive, Positive, Positive]
-    yaw_rad: Num = 0.0
-    rotation_rpy_rad: Vec3 | None = None
+    size_m: tuple[Size, Size, Size]
+    yaw_rad: Angle = 0.0
+    rotation_rpy_rad: tuple[Angle, Angle, Angle] | None = None
 
 
 class HalfSpace(Strict):
@@ -124,7 +224,7 @@ class HalfSpace(Strict):
 
     type: Literal["halfspace"]
     point_m: Vec3
-    normal: Vec3
+    normal: Direction
 
 
 class Capsule(Strict):
@@ -133,7 +233,7 @@ class Capsule(Strict):
     type: Literal["capsule"]
     a_m: Vec3
     b_m: Vec3
-    radius_m: Positive
+    radius_m: Size
 
 
 Obstacle = Annotated[Sphere | Cylinder | Box | HalfSpace | Capsule, Field(discriminator="type")]
@@ -154,11 +254,11 @@ class Laser(Strict):
         6.283185307179586
     )
     vertical_fov_rad: Annotated[float, Field(ge=0, le=3.141592653589793 + 1e-12, strict=True)] = 0.0
-    min_range_m: NonNegative = 0.1
-    max_range_m: Positive = 10.0
-    noise_std_m: NonNegative = 0.0
+    min_range_m: Length = 0.1
+    max_range_m: PositiveLength = 10.0
+    noise_std_m: Length = 0.0
     dropout_probability: Annotated[float, Field(ge=0, lt=1, strict=True)] = 0.0
-    rate_hz: Positive = 10.0
+    rate_hz: SampleRate = 10.0
     seed: Annotated[int, Field(ge=0, lt=2**32, strict=True)] = 0
     below_min_range: Literal["ignore", "contact"] = "ignore"
     keep_scans: Annotated[int, Field(ge=0, le=100_000, strict=True)] = 200
@@ -167,31 +267,31 @@ class Laser(Strict):
 class Tolerances(Strict):
     """Goal tolerances for time_to_goal_s and yaw_settle_time_s."""
 
-    goal_m: Positive = 0.1
-    goal_yaw_rad: Positive = 0.05
+    goal_m: PositiveLength = 0.1
+    goal_yaw_rad: PositiveAngle = 0.05
 
 
 class Limits(Strict):
     """Run guards (design §12): singularity thresholds (design E4), divergence, physical
     plausibility, and the progress window of the trapped test (field guidance)."""
 
-    min_thrust_N: Positive = 1e-3
+    min_thrust_N: PositiveRate = 1e-3
     min_cos: Annotated[float, Field(gt=0, lt=1, strict=True)] = 1e-3
-    divergence_m: Positive = 1e4
-    max_speed_mps: Positive = 50.0
+    divergence_m: Divergence = 1e4
+    max_speed_mps: PositiveRate = 50.0
     max_tilt_rad: Annotated[float, Field(gt=0, le=3.141592653589793, strict=True)] = 1.5
-    max_thrust_to_weight: Positive = 20.0
-    max_rate_radps: Positive = 100.0
-    progress_window_s: NonNegative = 20.0
-    min_progress_m: NonNegative = 0.5
-    trap_distance_m: NonNegative = 1.0
+    max_thrust_to_weight: PositiveRate = 20.0
+    max_rate_radps: PositiveRate = 100.0
+    progress_window_s: TimeOffset = 20.0
+    min_progress_m: Length = 0.5
+    trap_distance_m: Length = 1.0
 
 
 class RotorLimits(Strict):
     """Rotor forces clamped to [min_force_N, max_force_N] before the plant (N)."""
 
-    min_force_N: Num = 0.0
-    max_force_N: Positive
+    min_force_N: Signed = 0.0
+    max_force_N: PositiveRate
 
 
 class HoldReference(Strict):
@@ -199,7 +299,7 @@ class HoldReference(Strict):
 
     type: Literal["hold"]
     position_m: Vec3
-    yaw_rad: Num = 0.0
+    yaw_rad: Angle = 0.0
 
 
 class LineReference(Strict):
@@ -208,10 +308,10 @@ class LineReference(Strict):
     type: Literal["line"]
     start_m: Vec3
     end_m: Vec3
-    start_yaw_rad: Num = 0.0
-    end_yaw_rad: Num | None = None
-    t_start_s: NonNegative = 0.0
-    duration_s: Positive
+    start_yaw_rad: Angle = 0.0
+    end_yaw_rad: Angle | None = None
+    t_start_s: TimeOffset = 0.0
+    duration_s: Time
 
 
 class CircleReference(Strict):
@@ -219,26 +319,28 @@ class CircleReference(Strict):
 
     type: Literal["circle"]
     center_m: Vec3
-    radius_m: Positive
-    period_s: Positive
-    yaw_rad: Num = 0.0
-    phase_rad: Num = 0.0
-    t_start_s: NonNegative = 0.0
+    radius_m: PositiveLength
+    period_s: Time
+    yaw_rad: Angle = 0.0
+    phase_rad: Angle = 0.0
+    t_start_s: TimeOffset = 0.0
 
 
 class WaypointsReference(Strict):
     """A C4 piecewise polynomial through waypoints [x, y, z, psi] at given times."""
 
     type: Literal["waypoints"]
-    points: list[tuple[Num, Num, Num, Num]] = Field(min_length=2)
-    times_s: list[Num] = Field(min_length=2)
+    points: tuple[tuple[Coordinate, Coordinate, Coordinate, Angle], ...] = Field(
+        min_length=2, max_length=100_000
+    )
+    times_s: tuple[Instant, ...] = Field(min_length=2, max_length=100_000)
 
 
 ReferenceSpec = Annotated[
     HoldReference | LineReference | CircleReference | WaypointsReference,
     Field(discriminator="type"),
 ]
-Pole = Num | tuple[Num, Num]
+Pole = PoleValue | tuple[PoleValue, PoleValue]
 
 
 class Tracking(Strict):
@@ -248,18 +350,20 @@ class Tracking(Strict):
     """
 
     reference: ReferenceSpec
-    poles_position: list[Pole] = Field(default=[-1.0, -1.5, -2.0, -2.5], min_length=4, max_length=4)
-    poles_yaw: list[Pole] = Field(default=[-2.0, -3.0], min_length=2, max_length=2)
+    poles_position: tuple[Pole, ...] = Field(
+        default=(-1.0, -1.5, -2.0, -2.5), min_length=4, max_length=4
+    )
+    poles_yaw: tuple[Pole, ...] = Field(default=(-2.0, -3.0), min_length=2, max_length=2)
 
 
 class Scenario(Strict):
     """One run: see the README's scenario format section."""
 
-    name: str = "custom"
-    description: str = ""
-    duration_s: Positive = 60.0
-    dt_s: Positive = 1e-3
-    output_dt_s: Positive = 1e-2
+    name: Annotated[str, Field(max_length=MAX_NAME_CHARS)] = "custom"
+    description: Annotated[str, Field(max_length=MAX_DESCRIPTION_CHARS)] = ""
+    duration_s: Time = 60.0
+    dt_s: Time = 1e-3
+    output_dt_s: Time = 1e-2
     sensing: Sensing = Sensing.EXACT
     guidance: Guidance = Guidance.FIELD
     vehicle: Vehicle = Vehicle()
@@ -267,7 +371,7 @@ class Scenario(Strict):
     goal: Pose
     gains: Gains = Gains()
     navigation: Navigation = Navigation()
-    obstacles: list[Obstacle] = []
+    obstacles: tuple[Obstacle, ...] = Field(default=(), max_length=MAX_OBSTACLES)
     laser: Laser = Laser()
     tracking: Tracking | None = None
     tolerances: Tolerances = Tolerances()
@@ -275,7 +379,7 @@ class Scenario(Strict):
     rotor_limits: RotorLimits | None = None
 
     _vehicle: Any = PrivateAttr(default=None)
-    _checked: int = PrivateAttr(default=0)
+    _checked: tuple[Any, ...] = PrivateAttr(default=())
 
     def __eq__(self, other: object) -> bool:
         """Equal when every field is (what validation cached is not compared)."""
@@ -289,8 +393,22 @@ class Scenario(Strict):
         from quadfield.scenario.checks import check_scenario
 
         self._vehicle = check_scenario(self)
-        self._checked = id(self)
+        self._checked = self._fields_now()
         return self
+
+    def _fields_now(self) -> tuple[Any, ...]:
+        """The field values themselves (not copies), in order: what validation saw."""
+        return tuple(self.__dict__.values())
+
+    def is_checked(self) -> bool:
+        """Whether this object's fields are the very values its validation checked (False for
+        an object made by ``model_copy``, ``model_construct`` or by writing a field past the
+        frozen model: ``loader.checked`` validates those afresh). Every container of a
+        scenario is a tuple of frozen models, so the fields cannot change inside."""
+        now = self._fields_now()
+        return len(now) == len(self._checked) and all(
+            a is b for a, b in zip(now, self._checked, strict=True)
+        )
 
     def with_overrides(self, overrides: dict[str, Any]) -> Scenario:
         """A new scenario: this one with ``overrides`` applied and validated like ``--set``.

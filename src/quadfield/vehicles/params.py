@@ -21,7 +21,7 @@ import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, create_model
 from pydantic_core import PydanticCustomError
 
-from quadfield.errors import InputError
+from quadfield.errors import MAX_NESTING, InputError, brief, check_nesting, path_exists, read_text
 
 
 class VehicleParams(NamedTuple):
@@ -85,26 +85,52 @@ SIGNED_FIELDS = ("rotor_speed_sum_rad_s",)
 """Parameters of any sign; every other one must be >= 0."""
 
 
+MAX_PRESET_BYTES = 2**20
+"""Largest vehicle preset file read (bytes)."""
+
+
 class _Strict(BaseModel):
     """Unknown keys, NaN and inf are errors; the model is read-only."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
 
 
-def _number_type(name: str) -> Any:
-    """The strict number type (int or float, never a string or bool) of parameter ``name``."""
+MAX_PARAMETER = 1e6
+"""Largest absolute value of any vehicle parameter (SI units)."""
+MIN_POSITIVE_PARAMETER = 1e-12
+"""Smallest value of a ``POSITIVE_FIELDS`` parameter (SI units): the model divides by masses,
+inertias, arm lengths and coefficients, and 1 / 1e-12 times any other parameter stays far
+below float64's range."""
+
+
+def _not_tiny(value: float) -> float:
+    if value < MIN_POSITIVE_PARAMETER:
+        raise PydanticCustomError(
+            "too_small",
+            "must be >= {low}, got {value}",
+            {"low": f"{MIN_POSITIVE_PARAMETER:g}", "value": brief(value)},
+        )
+    return value
+
+
+def number_type(name: str) -> Any:
+    """The strict, bounded number type (int or float, never a string or bool) of parameter
+    ``name``: ``POSITIVE_FIELDS`` in [MIN_POSITIVE_PARAMETER, MAX_PARAMETER], the rotor speed
+    sum in [-MAX_PARAMETER, MAX_PARAMETER], the rest in [0, MAX_PARAMETER] (SI units)."""
     if name in POSITIVE_FIELDS:
-        return Annotated[float, Field(strict=True, gt=0)]
+        return Annotated[
+            float, Field(strict=True, gt=0, le=MAX_PARAMETER), AfterValidator(_not_tiny)
+        ]
     if name in SIGNED_FIELDS:
-        return Annotated[float, Field(strict=True)]
-    return Annotated[float, Field(strict=True, ge=0)]
+        return Annotated[float, Field(strict=True, ge=-MAX_PARAMETER, le=MAX_PARAMETER)]
+    return Annotated[float, Field(strict=True, ge=0, le=MAX_PARAMETER)]
 
 
 ParamsModel = create_model(  # type: ignore[call-overload]
     "ParamsModel",
     __doc__="The eighteen VehicleParams fields, each a finite SI number with its sign.",
     __base__=_Strict,
-    **{name: (_number_type(name), ...) for name in FIELDS},
+    **{name: (number_type(name), ...) for name in FIELDS},
 )
 
 
@@ -139,14 +165,16 @@ def _problem(err: Any) -> str:
     if kind == "missing":
         return "missing"
     if kind == "finite_number":
-        return f"must be a finite number, got {value}"
+        return f"must be a finite number, got {brief(value)}"
     if kind == "greater_than":
-        return f"must be > {err['ctx']['gt']:g}, got {value}"
+        return f"must be > {err['ctx']['gt']:g}, got {brief(value)}"
     if kind == "greater_than_equal":
-        return f"must be >= {err['ctx']['ge']:g}, got {value}"
+        return f"must be >= {err['ctx']['ge']:g}, got {brief(value)}"
+    if kind == "less_than_equal":
+        return f"must be <= {err['ctx']['le']:g}, got {brief(value)}"
     if kind in ("float_type", "float_parsing"):
-        return f"must be a number, got {value!r}"
-    return f"{err['msg']} (got {value!r})"
+        return f"must be a number, got {brief(value)}"
+    return f"{err['msg']} (got {brief(value)})"
 
 
 def _input_error(exc: ValidationError, where: str) -> InputError:
@@ -213,26 +241,33 @@ def load_preset(name_or_path: str | Path) -> VehiclePreset:
 
     The file is validated by ``PresetFile``, then by ``check_params``; any problem raises one
     InputError naming the file (or the preset) and the key (``vehicle.mass_kg``)."""
+    if not isinstance(name_or_path, str | Path):
+        raise InputError(
+            "vehicle preset",
+            "vehicle.preset",
+            f"expected a name or a path, got {type(name_or_path).__name__}",
+        )
     path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
+    if path.suffix == ".toml" or path_exists(path):
         where = str(path)
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise InputError(where, None, f"cannot read vehicle file: {exc.strerror}") from None
+        text = read_text(path, where, what="vehicle file", max_bytes=MAX_PRESET_BYTES)
     else:
         where = f"vehicle preset '{name_or_path}'"
         folder = resources.files("quadfield.vehicles") / "presets"
-        file = folder / f"{name_or_path}.toml"
-        if not file.is_file():
+        if str(name_or_path) not in preset_names():
             raise InputError(
                 where, "vehicle.preset", f"unknown preset; available: {', '.join(preset_names())}"
             )
-        text = file.read_text()
+        text = (folder / f"{name_or_path}.toml").read_text(encoding="utf-8")
     try:
         data = tomllib.loads(text)
+    except RecursionError:
+        raise InputError(where, None, f"nested deeper than {MAX_NESTING} levels") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(where, None, f"invalid TOML: {exc}") from None
+    except ValueError as exc:  # an integer of more than 4300 digits
+        raise InputError(where, None, f"invalid TOML: {exc}") from None
+    check_nesting(data, where)
     try:
         preset = PresetFile.model_validate(data)
     except ValidationError as exc:

@@ -25,6 +25,11 @@ array and no reference count crosses the call), which keeps the culling loops of
 and ``cast_ray`` small and the compile time short. Directions are unit vectors, lengths in m.
 Build rows with the ``row_for_*`` functions (they validate and normalise) and stack them with
 ``world_from_shapes``.
+
+The builders keep every row inside the world's numeric domain (``world.domain``, design §9):
+coordinates and sizes within ``WORLD_LIMIT_M``, sizes at least ``MIN_SIZE_M``. There the kernels'
+error is about 6e-16 times the coordinates' magnitude (about 1e-9 m), measured against 60-digit
+arithmetic; far beyond it squares overflow and an obstacle's distance becomes inf or NaN.
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 from numba import njit
 
+from quadfield.world.domain import MAX_DIRECTION, MIN_DIRECTION, MIN_SIZE_M, WORLD_LIMIT_M
 from quadfield.world.kinds import (
     BOX,
     BOX_CENTER,
@@ -635,21 +641,29 @@ def cast_ray(
 # builders (plain Python)
 
 
-def _vector3(name: str, value: Sequence[float] | np.ndarray) -> np.ndarray:
-    """``value`` as a finite float64 array of shape (3,), or ValueError naming ``name``."""
+def _vector3(
+    name: str, value: Sequence[float] | np.ndarray, limit: float = WORLD_LIMIT_M
+) -> np.ndarray:
+    """``value`` as a finite float64 array of shape (3,) with every component within
+    +-``limit`` (the world's domain, ``world.domain``), or ValueError naming ``name``."""
     arr = np.asarray(value, dtype=np.float64)
     if arr.shape != (3,):
         raise ValueError(f"{name} must have shape (3,), got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    if np.any(np.abs(arr) > limit):
+        raise ValueError(
+            f"{name} must lie within +-{limit:g} (the world's limit), got {arr.tolist()}"
+        )
     return arr
 
 
-def _positive(name: str, value: float, allow_inf: bool = False) -> float:
-    """``value`` as a float > 0 (finite unless ``allow_inf``), or ValueError naming ``name``."""
+def _positive(name: str, value: float, allow_inf: bool = False, floor: float = MIN_SIZE_M) -> float:
+    """``value`` as a float in [floor, WORLD_LIMIT_M] (or ``inf`` when ``allow_inf``), or
+    ValueError naming ``name``."""
     try:
         number = float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ValueError(f"{name} must be a number, got {value!r}") from None
     if math.isnan(number):
         raise ValueError(f"{name} must not be NaN")
@@ -657,16 +671,28 @@ def _positive(name: str, value: float, allow_inf: bool = False) -> float:
         raise ValueError(f"{name} must be finite, got {number}")
     if number <= 0.0:
         raise ValueError(f"{name} must be positive, got {number}")
+    if number < floor:
+        raise ValueError(f"{name} must be at least {floor:g} m, got {number:g}")
+    if math.isfinite(number) and number > WORLD_LIMIT_M:
+        raise ValueError(
+            f"{name} must be at most {WORLD_LIMIT_M:g} m (the world's limit), got {number:g}"
+        )
     return number
 
 
 def _unit3(name: str, value: Sequence[float] | np.ndarray) -> np.ndarray:
-    """``value`` (3,) normalised to unit length; ValueError for a zero or non-finite vector."""
-    arr = _vector3(name, value)
+    """``value`` (3,) normalised to unit length; ValueError for a vector whose length is not in
+    [MIN_DIRECTION, MAX_DIRECTION] or that is not finite."""
+    arr = _vector3(name, value, MAX_DIRECTION)
     scale = float(np.max(np.abs(arr)))
     if scale == 0.0:
         raise ValueError(f"{name} must be a non-zero vector")
     arr = arr / scale
+    norm = scale * math.sqrt(float(arr @ arr))
+    if not MIN_DIRECTION <= norm <= MAX_DIRECTION:
+        raise ValueError(
+            f"{name} must have a length in [{MIN_DIRECTION:g}, {MAX_DIRECTION:g}], got {norm:.3g}"
+        )
     return arr / math.sqrt(float(arr @ arr))
 
 
@@ -691,7 +717,9 @@ def row_for_cylinder(
     row[CYLINDER_CENTER : CYLINDER_CENTER + 3] = _vector3("cylinder center", center)
     row[CYLINDER_AXIS : CYLINDER_AXIS + 3] = _unit3("cylinder axis", axis)
     row[CYLINDER_RADIUS] = _positive("cylinder radius", radius)
-    row[CYLINDER_HALF_LENGTH] = _positive("cylinder half_length", half_length, allow_inf=True)
+    row[CYLINDER_HALF_LENGTH] = _positive(
+        "cylinder half_length", half_length, allow_inf=True, floor=0.5 * MIN_SIZE_M
+    )
     return CYLINDER, row
 
 
@@ -708,6 +736,10 @@ def row_for_box(
     extents = _vector3("box half_extents", half_extents)
     if np.any(extents <= 0.0):
         raise ValueError(f"box half_extents must all be positive, got {extents.tolist()}")
+    if np.any(extents < 0.5 * MIN_SIZE_M):
+        raise ValueError(
+            f"box half_extents must all be at least {0.5 * MIN_SIZE_M:g} m, got {extents.tolist()}"
+        )
     if rotation is None:
         matrix = np.eye(3)
     else:
