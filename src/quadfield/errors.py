@@ -24,7 +24,7 @@ MAX_NESTING = 32
 """Deepest nesting of tables and lists accepted in user data (a scenario needs 5)."""
 MAX_FILE_BYTES = 32 * 2**20
 """Largest user file read (bytes): 32 MiB, about 300 000 obstacles of a scenario."""
-ELLIPSIS = "…"
+ELLIPSIS = "..."
 """What marks cut text."""
 
 

@@ -555,7 +555,8 @@ def test_random_spheres_property(seed, count, radii, size, clearance):
         ("poisson_forest", {"region_m": ((0, 20),)}, "region_m", ["[[xmin, xmax], [ymin, ymax]]"]),
         ("poisson_forest", {"region_m": []}, "region_m", ["[[xmin, xmax], [ymin, ymax]]"]),
         ("poisson_forest", {"region_m": ((0, 20), (0, "x"))}, "region_m[1][1]", ["number"]),
-        ("poisson_forest", {"region_m": ((-1e308, 1e308), (0, 1))}, "density_per_m2", ["inf"]),
+        # beyond the world's limit (1e6 m), refused by the bound before any area is formed
+        ("poisson_forest", {"region_m": ((-1e308, 1e308), (0, 1))}, "region_m[0][0]", ["1e+06"]),
         ("poisson_forest", {"radius_range_m": (0.6, 0.2)}, "radius_range_m", ["reversed"]),
         ("poisson_forest", {"radius_range_m": (0.0, 0.2)}, "radius_range_m[0]", ["greater"]),
         ("poisson_forest", {"radius_range_m": 0.3}, "radius_range_m", ["[low, high]", "0.3"]),
@@ -573,8 +574,8 @@ def test_random_spheres_property(seed, count, radii, size, clearance):
         ("random_spheres", {"region_m": ((0, 20), (0, 20))}, "region_m", ["[zmin, zmax]]"]),
         ("random_spheres", {"region_m": ((0, 20), (0, 20), (3, 3))}, "region_m[2]", ["empty"]),
         ("random_spheres", {"region_m": "box"}, "region_m", ["[[xmin, xmax]"]),
-        ("concave_trap", {"width_m": 0.0}, "width_m", ["greater than 0"]),
-        ("concave_trap", {"depth_m": -1.0}, "depth_m", ["greater than 0"]),
+        ("concave_trap", {"width_m": 0.0}, "width_m", ["greater than or equal to 1e-06"]),
+        ("concave_trap", {"depth_m": -1.0}, "depth_m", ["greater than or equal to 1e-06"]),
         ("concave_trap", {"start_m": (0, 0)}, "start_m", ["[x, y, z]"]),
         ("concave_trap", {"start_m": (0, 0, math.nan)}, "start_m[2]", ["finite"]),
         ("concave_trap", {"heading_rad": math.inf}, "heading_rad", ["finite"]),
@@ -582,8 +583,13 @@ def test_random_spheres_property(seed, count, radii, size, clearance):
         ("concave_trap", {"heading_rad": "north"}, "heading_rad", ["number"]),
         ("narrow_passage", {"gap_m": 0.0}, "gap_m", ["greater than 0"]),
         ("narrow_passage", {"gap_m": 10.0}, "gap_m", ["does not fit"]),
-        ("narrow_passage", {"wall_length_m": -2.0}, "wall_length_m", ["greater than 0"]),
-        ("goal_near_obstacle", {"radius_m": 0.0}, "radius_m", ["greater than 0"]),
+        (
+            "narrow_passage",
+            {"wall_length_m": -2.0},
+            "wall_length_m",
+            ["greater than or equal to 1e-06"],
+        ),
+        ("goal_near_obstacle", {"radius_m": 0.0}, "radius_m", ["greater than or equal to 1e-06"]),
         ("goal_near_obstacle", {"offset_m": -0.1}, "offset_m", ["greater than 0"]),
         ("goal_near_obstacle", {"offset_m": 3.0}, "offset_m", ["rho_max_m = 3.0 m"]),
         ("goal_near_obstacle", {"obstacle": "box"}, "obstacle", ["'cylinder' or 'sphere'", "box"]),
@@ -724,8 +730,9 @@ def test_described_bounds_are_the_enforced_ones():
     checked = 0
     for name in GENERATORS:
         for doc in parameter_docs(name):
-            for bound, inside, outside in ((">= 0", 0.0, -1e-12), ("> 0", 1e-12, 0.0)):
-                if doc.accepts == bound:
+            cases = ((">= 0", 0.0, -1e-12), ("> 0", 1e-12, 0.0), (">= 1e-06", 1e-6, 0.99e-6))
+            for bound, inside, outside in cases:
+                if doc.accepts.split(", ")[0] == bound:
                     checked += 1
                     with pytest.raises(InputError) as info:
                         generate(name, 0, **{doc.key: outside})

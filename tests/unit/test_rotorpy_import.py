@@ -245,8 +245,8 @@ def test_malformed_fixtures(fixture, key, problem):
         ),
         (
             '{"bounds": {"extents": [0, 9, 0, 9, 0, 9]}, "blocks": [{"extents": [-1e308, 1e308, 0, 1, 0, 1]}]}',
-            "blocks[0].extents",
-            "overflows",
+            "blocks[0].extents[0]",
+            "beyond the world's limit",
         ),
         (
             '{"bounds": {"extents": [0, 9, 0, 9, 0, 9]}, "bounds": {}}',
@@ -271,7 +271,7 @@ def test_unreadable_files(tmp_path):
         load_rotorpy_world(tmp_path / "absent.json")
     binary = tmp_path / "binary.json"
     binary.write_bytes(b"\xff\xfe\x00{")
-    with pytest.raises(ValueError, match="cannot read"):
+    with pytest.raises(ValueError, match="not UTF-8"):
         load_rotorpy_world(binary)
     with pytest.raises(ValueError, match="cannot read"):
         load_rotorpy_world(tmp_path)  # a directory

@@ -56,7 +56,8 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
-from quadfield.errors import InputError
+from quadfield.errors import InputError, brief
+from quadfield.world.domain import MAX_DIVERGENCE_M, MAX_TIME_S, MIN_SIZE_M, WORLD_LIMIT_M
 from quadfield.world.obstacles import ObstacleError, world_arrays
 from quadfield.world.shapes import nearest
 
@@ -69,6 +70,12 @@ MAX_OBSTACLES = 100_000
 CLEARANCE_TOLERANCE_M = 1e-9
 """Rounding allowed in the clearance guarantee (m): a start placed exactly ``clearance_m`` from
 a surface may compute a hair closer."""
+MAX_DENSITY_PER_M2 = 1e12
+"""Largest tree density (1/m^2); the expected count (density times area) is bounded by
+``MAX_OBSTACLES``."""
+DEFAULT_DIVERGENCE_M = 1e4
+"""The scenarios' default ``limits.divergence_m`` (m); a world reaching farther than half of it
+from the origin gets its own, twice its reach (``world_to_scenario_dict``)."""
 MAX_REDRAWS = 1000
 """Draws allowed per sphere in ``random_spheres`` before the parameters are refused."""
 
@@ -105,11 +112,21 @@ def _plain_number(value: Any) -> Any:
     return value
 
 
-Num = Annotated[float, Field(strict=True), BeforeValidator(_plain_number)]
+Num = Annotated[
+    float,
+    Field(strict=True, ge=-WORLD_LIMIT_M, le=WORLD_LIMIT_M),
+    BeforeValidator(_plain_number),
+]
 """A number: int or float (numpy scalars too), never a string or a bool; finite (the models
-refuse NaN and inf)."""
+refuse NaN and inf) and within the world's limit (+-``WORLD_LIMIT_M``, ``world.domain``)."""
 Positive = Annotated[Num, Field(gt=0.0)]
 NonNegative = Annotated[Num, Field(ge=0.0)]
+Density = Annotated[
+    float, Field(strict=True, ge=0.0, le=MAX_DENSITY_PER_M2), BeforeValidator(_plain_number)
+]
+"""A density (1/m^2), at most ``MAX_DENSITY_PER_M2`` (the expected count is checked too)."""
+Size = Annotated[Num, Field(ge=MIN_SIZE_M)]
+"""An obstacle size (m): in [MIN_SIZE_M, WORLD_LIMIT_M]."""
 Count = Annotated[int, Field(strict=True, ge=0, le=MAX_OBSTACLES), BeforeValidator(_plain_number)]
 
 
@@ -137,7 +154,7 @@ def _random_is_none(value: Any) -> Any:
     return None if isinstance(value, str) and value == "random" else value
 
 
-RadiusRange = Annotated[tuple[Positive, Positive], AfterValidator(_ordered)]
+RadiusRange = Annotated[tuple[Size, Size], AfterValidator(_ordered)]
 """Radii (low, high) (m) with 0 < low <= high."""
 Interval = Annotated[tuple[Num, Num], AfterValidator(_nonempty)]
 """One axis (min, max) (m) of a region, min < max."""
@@ -186,7 +203,7 @@ class PoissonForest(GeneratorParams):
         "region (a forest), start and goal outside its two x-sides."
     )
 
-    density_per_m2: NonNegative = param(
+    density_per_m2: Density = param(
         0.1, "1/m^2", "mean number of trees per unit area of the region"
     )
     radius_range_m: RadiusRange = param(
@@ -286,10 +303,10 @@ class ConcaveTrap(GeneratorParams):
         "stops in front of its bottom."
     )
 
-    width_m: Positive = param(4.0, "m", "width of the pocket between the arms")
-    depth_m: Positive = param(3.0, "m", "depth of the pocket, mouth to the bottom's inner face")
-    thickness_m: Positive = param(0.4, "m", "wall thickness")
-    height_m: Positive = param(10.0, "m", "wall height, centred on the start's altitude")
+    width_m: Size = param(4.0, "m", "width of the pocket between the arms")
+    depth_m: Size = param(3.0, "m", "depth of the pocket, mouth to the bottom's inner face")
+    thickness_m: Size = param(0.4, "m", "wall thickness")
+    height_m: Size = param(10.0, "m", "wall height, centred on the start's altitude")
     goal_distance_m: Positive = param(
         3.0, "m", "the goal lies this far behind the bottom's outer face"
     )
@@ -306,11 +323,11 @@ class NarrowPassage(GeneratorParams):
     gap_m: Positive = param(
         1.4, "m", "width of the gap", accepts="> 0, leaving both wall segments a length"
     )
-    wall_length_m: Positive = param(
+    wall_length_m: Size = param(
         10.0, "m", "whole length of the wall, gap included, centred on the start-goal line"
     )
-    thickness_m: Positive = param(0.4, "m", "wall thickness")
-    height_m: Positive = param(10.0, "m", "wall height, centred on the start's altitude")
+    thickness_m: Size = param(0.4, "m", "wall thickness")
+    height_m: Size = param(10.0, "m", "wall height, centred on the start's altitude")
     gap_offset_m: Num = param(0.0, "m", "the gap's centre lies this far left of the line")
     wall_distance_m: Positive = param(5.0, "m", "the wall's mid-plane lies this far ahead")
     goal_distance_m: Positive = param(5.0, "m", "the goal lies this far beyond the mid-plane")
@@ -346,7 +363,7 @@ class GoalNearObstacle(GeneratorParams):
         "rho at the goal: its distance to the obstacle's surface minus vehicle_radius_m",
         accepts="> 0, < rho_max_m",
     )
-    radius_m: Positive = param(1.0, "m", "the obstacle's radius")
+    radius_m: Size = param(1.0, "m", "the obstacle's radius")
     obstacle: Literal["cylinder", "sphere"] = param(
         "cylinder",
         "",
@@ -383,8 +400,15 @@ def _where(generator: str) -> str:
 
 
 def _short(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 80 else text[:77] + "..."
+    return brief(value, 80)
+
+
+_BOUND_WORDS = {
+    "greater_than": ("gt", "greater than"),
+    "greater_than_equal": ("ge", "greater than or equal to"),
+    "less_than": ("lt", "less than"),
+    "less_than_equal": ("le", "less than or equal to"),
+}
 
 
 def _input_error(
@@ -412,6 +436,9 @@ def _input_error(
     elif shape and err["type"] in ("tuple_type", "too_long", "too_short", "missing"):
         key, unit = top, extra.get("unit", "") if isinstance(extra, dict) else ""
         problem = f"expected {shape}{f' ({unit})' if unit else ''}, got {_short(given[top])}"
+    elif err["type"] in _BOUND_WORDS:  # the bound in %g, not pydantic's long decimal
+        bound, words = _BOUND_WORDS[err["type"]]
+        problem = f"Input should be {words} {ctx[bound]:g} (got {_short(err.get('input'))})"
     else:
         problem = f"{err['msg']} (got {_short(err.get('input'))})"
     if others:
@@ -462,9 +489,16 @@ def _check_clear(
                 numbers += value
             elif isinstance(value, float):
                 numbers.append(value)
-    if not all(math.isfinite(v) for v in numbers):
+    if not all(isinstance(v, int | float) and math.isfinite(v) for v in numbers):
         raise InputError(
             _where(generator), None, "these parameters give coordinates that are not finite"
+        )
+    if not all(abs(v) <= WORLD_LIMIT_M for v in numbers):
+        raise InputError(
+            _where(generator),
+            None,
+            f"these parameters place start, goal or an obstacle beyond the world's limit "
+            f"(+-{WORLD_LIMIT_M:g} m)",
         )
     try:
         kinds, data = world_arrays(obstacles)
@@ -827,6 +861,10 @@ PARAMETERS: dict[str, type[GeneratorParams]] = {
 
 
 def _known(name: str) -> type[GeneratorParams]:
+    if not isinstance(name, str):
+        raise InputError(
+            "generator", None, f"expected a generator name (str), got {type(name).__name__}"
+        )
     if name not in GENERATORS:
         raise InputError(
             _where(name), None, f"no such generator; known: {', '.join(sorted(GENERATORS))}"
@@ -843,7 +881,7 @@ def generate(name: str, seed: int = 0, **params: Any) -> World:
     """
     model = _known(name)
     for key in params:
-        if key not in model.model_fields:
+        if key not in model.model_fields or key == "seed":
             raise InputError(
                 _where(name),
                 key,
@@ -928,7 +966,9 @@ def describe_generator(name: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-_DURATION = TypeAdapter(Annotated[Positive, Field(allow_inf_nan=False)])
+_DURATION = TypeAdapter(
+    Annotated[float, Field(strict=True, gt=0.0, le=MAX_TIME_S), BeforeValidator(_plain_number)]
+)
 
 
 def world_to_scenario_dict(world: World, *, duration_s: float = 60.0) -> dict[str, Any]:
@@ -939,6 +979,10 @@ def world_to_scenario_dict(world: World, *, duration_s: float = 60.0) -> dict[st
     (``position_m``, and ``yaw_rad`` facing from start to goal), obstacles (copies of the
     world's dicts). Every other setting is left to the scenario defaults.
     """
+    if not isinstance(world, World):
+        raise InputError(
+            "world_to_scenario_dict", "world", f"expected a World, got {type(world).__name__}"
+        )
     try:
         duration = _DURATION.validate_python(duration_s)
     except ValidationError as exc:
@@ -950,7 +994,7 @@ def world_to_scenario_dict(world: World, *, duration_s: float = 60.0) -> dict[st
         ) from None
     dx, dy = world.goal_m[0] - world.start_m[0], world.goal_m[1] - world.start_m[1]
     yaw = math.atan2(dy, dx) if (dx, dy) != (0.0, 0.0) else 0.0
-    return {
+    data: dict[str, Any] = {
         "name": f"{world.name}-seed{world.seed}",
         "description": world.description,
         "duration_s": duration,
@@ -958,6 +1002,10 @@ def world_to_scenario_dict(world: World, *, duration_s: float = 60.0) -> dict[st
         "goal": {"position_m": [float(v) for v in world.goal_m], "yaw_rad": yaw},
         "obstacles": [_plain(obstacle) for obstacle in world.obstacles],
     }
+    far = max(math.hypot(*world.start_m), math.hypot(*world.goal_m))
+    if 2.0 * far > DEFAULT_DIVERGENCE_M:  # start and goal must lie within divergence_m
+        data["limits"] = {"divergence_m": min(MAX_DIVERGENCE_M, 2.0 * far)}
+    return data
 
 
 def _plain(value: Any) -> Any:

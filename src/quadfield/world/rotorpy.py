@@ -5,7 +5,8 @@ A RotorPy world is JSON::
     {"bounds": {"extents": [xmin, xmax, ymin, ymax, zmin, zmax]},
      "blocks": [{"extents": [xmin, xmax, ymin, ymax, zmin, zmax], "color": [r, g, b]}, ...]}
 
-with every length in m. "bounds" is required, "blocks" may be absent (no obstacles), and other
+with every length in m, every coordinate within the world's limit (+-1e6 m, ``world.domain``)
+and every size at least 1e-6 m. "bounds" is required, "blocks" may be absent (no obstacles), and other
 keys ("color", "features", ...) are ignored. Each block becomes a box dict
 ``{"type": "box", "center_m": [x, y, z], "size_m": [sx, sy, sz], "yaw_rad": 0.0}``; the bounds
 can become six halfspace dicts (walls, floor and ceiling). Malformed files raise an
@@ -20,9 +21,12 @@ import math
 from pathlib import Path
 from typing import Any
 
-from quadfield.errors import InputError
+from quadfield.errors import MAX_NESTING, InputError, brief, check_nesting, read_text
+from quadfield.world.domain import MIN_SIZE_M, WORLD_LIMIT_M
 
 AXES = "xyz"
+MAX_BLOCKS = 1_000_000
+"""Most blocks in one RotorPy world."""
 
 
 def _extents(where: str, key: str, value: Any) -> list[float]:
@@ -46,6 +50,12 @@ def _extents(where: str, key: str, value: Any) -> list[float]:
             raise InputError(where, f"{key}[{i}]", "too large to be a float") from None
         if not math.isfinite(x):
             raise InputError(where, f"{key}[{i}]", f"{v} is not finite")
+        if abs(x) > WORLD_LIMIT_M:
+            raise InputError(
+                where,
+                f"{key}[{i}]",
+                f"{x:g} m lies beyond the world's limit (+-{WORLD_LIMIT_M:g} m)",
+            )
         out.append(x)
     for axis in range(3):
         lo, hi = out[2 * axis], out[2 * axis + 1]
@@ -59,8 +69,20 @@ def _extents(where: str, key: str, value: Any) -> list[float]:
                 key,
                 f"zero size along {AXES[axis]} ({AXES[axis]}min = {AXES[axis]}max = {lo} m)",
             )
-        if not math.isfinite(hi - lo):
-            raise InputError(where, key, f"the size along {AXES[axis]} overflows a float")
+        if hi - lo < MIN_SIZE_M:
+            raise InputError(
+                where,
+                key,
+                f"size {hi - lo:g} m along {AXES[axis]} is below the smallest obstacle size "
+                f"({MIN_SIZE_M:g} m)",
+            )
+        if hi - lo > WORLD_LIMIT_M:
+            raise InputError(
+                where,
+                key,
+                f"size {hi - lo:g} m along {AXES[axis]} exceeds the world's limit "
+                f"({WORLD_LIMIT_M:g} m)",
+            )
     return out
 
 
@@ -68,7 +90,7 @@ def _kind(value: Any) -> str:
     names = {dict: "an object", list: "a list", str: "a string", bool: "a boolean"}
     if value is None:
         return "null"
-    return names.get(type(value), repr(value))
+    return names.get(type(value), brief(value))
 
 
 def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
@@ -82,19 +104,21 @@ def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
 
 def _read(path: str | Path) -> tuple[dict[str, Any], str]:
     """The file's top-level JSON object and the label naming it in errors."""
+    if not isinstance(path, str | Path):
+        raise InputError(
+            "RotorPy world", None, f"expected a path (str or Path), got {type(path).__name__}"
+        )
     where = f"RotorPy world '{path}'"
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(where, None, "no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(where, None, f"cannot read: {exc}") from None
+    text = read_text(path, where, what="file")
     try:
         data = json.loads(text, object_pairs_hook=_no_duplicates)
     except json.JSONDecodeError as exc:
         raise InputError(where, None, f"not JSON: {exc}") from None
-    except (ValueError, RecursionError) as exc:
+    except RecursionError:
+        raise InputError(where, None, f"nested deeper than {MAX_NESTING} levels") from None
+    except ValueError as exc:  # a duplicate key, an integer of more than 4300 digits
         raise InputError(where, None, f"not a valid world: {exc}") from None
+    check_nesting(data, where)
     if not isinstance(data, dict):
         raise InputError(where, None, f"expected a JSON object at the top, got {_kind(data)}")
     return data, where
@@ -164,6 +188,8 @@ def load_rotorpy_world(path: str | Path, *, include_bounds: bool = False) -> lis
     blocks = data.get("blocks", [])
     if not isinstance(blocks, list):
         raise InputError(where, "blocks", f"expected a list of blocks, got {_kind(blocks)}")
+    if len(blocks) > MAX_BLOCKS:
+        raise InputError(where, "blocks", f"{len(blocks)} blocks, more than {MAX_BLOCKS}")
     boxes = []
     for i, block in enumerate(blocks):
         key = f"blocks[{i}]"
