@@ -39,8 +39,6 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 HERE = Path(__file__).resolve().parent
 if str(HERE) not in sys.path:
     sys.path.insert(0, str(HERE))
@@ -82,7 +80,10 @@ def _subst(value: Any, folder: str) -> Any:
     if isinstance(value, list):
         return [_subst(v, folder) for v in value]
     if isinstance(value, dict):
-        return {(_subst(k, folder) if isinstance(k, str) else k): _subst(v, folder) for k, v in value.items()}
+        return {
+            (_subst(k, folder) if isinstance(k, str) else k): _subst(v, folder)
+            for k, v in value.items()
+        }
     return value
 
 
@@ -114,10 +115,14 @@ def _refusal(exc: BaseException, allowed: tuple[type, ...]) -> dict[str, Any]:
             return verdict("message", f"InputError message: {problem}: {exc.message[:300]!r}")
         return verdict("refused", exc.message[:300])
     if allowed and isinstance(exc, allowed):
-        return verdict("refused", f"{type(exc).__name__}: {str(exc).splitlines()[0][:200] if str(exc) else ''}")
+        return verdict(
+            "refused", f"{type(exc).__name__}: {str(exc).splitlines()[0][:200] if str(exc) else ''}"
+        )
     where = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
     at = f" at {Path(where.filename).name}:{where.lineno}" if where else ""
-    return verdict("traceback", f"{type(exc).__name__}{at}: {str(exc)[:200]!r}", error=type(exc).__name__)
+    return verdict(
+        "traceback", f"{type(exc).__name__}{at}: {str(exc)[:200]!r}", error=type(exc).__name__
+    )
 
 
 def fly(scenario: Any, plant: str = "model") -> dict[str, Any]:
@@ -126,7 +131,11 @@ def fly(scenario: Any, plant: str = "model") -> dict[str, Any]:
     from quadfield.sim.simulation import simulate
 
     steps = scenario.duration_s / scenario.dt_s
-    if not math.isfinite(steps) or steps > hostile.FLY_STEPS_MAX or len(scenario.obstacles) > hostile.FLY_OBSTACLES_MAX:
+    if (
+        not math.isfinite(steps)
+        or steps > hostile.FLY_STEPS_MAX
+        or len(scenario.obstacles) > hostile.FLY_OBSTACLES_MAX
+    ):
         return verdict("accepted", "not flown (too long or too many obstacles)")
     result = simulate(scenario, plant)
     bad = oracle.nonfinite_json(result.metrics_json())
@@ -137,11 +146,17 @@ def fly(scenario: Any, plant: str = "model") -> dict[str, Any]:
     if bad:
         return verdict("nonfinite", f"{bad}; status {result.metrics.get('status')}")
     lies = oracle.integrity_violations(
-        scenario.obstacles, result.position_m, result.metrics, scenario.navigation.radius_m, tolerance_m=1e-9
+        scenario.obstacles,
+        result.position_m,
+        result.metrics,
+        scenario.navigation.radius_m,
+        tolerance_m=1e-9,
     )
     if lies:
         return verdict("integrity", lies[0], status=result.metrics.get("status"))
-    return verdict("accepted", f"flown: {result.metrics.get('status')}", status=result.metrics.get("status"))
+    return verdict(
+        "accepted", f"flown: {result.metrics.get('status')}", status=result.metrics.get("status")
+    )
 
 
 def trajectory_columns() -> list[str]:
@@ -214,7 +229,11 @@ def run_cli_inprocess(argv: list[str]) -> tuple[int, str, str]:
     import quadfield.cli
 
     out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), warnings.catch_warnings():
+    with (
+        contextlib.redirect_stdout(out),
+        contextlib.redirect_stderr(err),
+        warnings.catch_warnings(),
+    ):
         warnings.simplefilter("default")
         code = quadfield.cli.run_cli(list(argv))
     return int(code), out.getvalue(), err.getvalue()
@@ -236,7 +255,11 @@ def run_cli_subprocess(argv: list[str], timeout_s: float) -> tuple[int, str, str
         )
     except subprocess.TimeoutExpired:
         return None
-    return proc.returncode, proc.stdout.decode("utf-8", "replace"), proc.stderr.decode("utf-8", "replace")
+    return (
+        proc.returncode,
+        proc.stdout.decode("utf-8", "replace"),
+        proc.stderr.decode("utf-8", "replace"),
+    )
 
 
 def in_process_cli() -> bool:
@@ -248,7 +271,9 @@ def in_process_cli() -> bool:
     return hasattr(quadfield.cli, "run_cli")
 
 
-def judge_cli(case: hostile.Case, argv: list[str], code: int, out: str, err: str, folder: Path) -> dict[str, Any]:
+def judge_cli(
+    case: hostile.Case, argv: list[str], code: int, out: str, err: str, folder: Path
+) -> dict[str, Any]:
     """Judge a command's exit code and output (see the module text)."""
     text = out + err
     if "Traceback" in text:
@@ -297,13 +322,21 @@ def _judge_run_outputs(case: hostile.Case, argv: list[str], folder: Path) -> dic
     try:
         sc = load_scenario(argv[1], _argument(argv, "--set"))
     except Exception as exc:
-        return verdict("traceback", f"run accepted what load_scenario refuses: {type(exc).__name__}: {str(exc)[:200]}")
+        return verdict(
+            "traceback",
+            f"run accepted what load_scenario refuses: {type(exc).__name__}: {str(exc)[:200]}",
+        )
     allowed = oracle.allowed_infinite(bool(sc.obstacles), sc.sensing == "laser")
     bad = oracle.nonfinite_csv(csv_text, allowed)
     if bad:
         return verdict("nonfinite", f"trajectory.csv: {bad}")
     lies = oracle.integrity_violations(
-        sc.obstacles, oracle.csv_positions(csv_text), metrics, sc.navigation.radius_m, tolerance_m=1e-9, relative=CSV_RELATIVE
+        sc.obstacles,
+        oracle.csv_positions(csv_text),
+        metrics,
+        sc.navigation.radius_m,
+        tolerance_m=1e-9,
+        relative=CSV_RELATIVE,
     )
     if lies:
         return verdict("integrity", lies[0], status=metrics.get("status"))
@@ -317,9 +350,13 @@ def _fly_printed_world(text: str, folder: Path) -> dict[str, Any]:
     from quadfield.scenario.loader import load_scenario
 
     try:
-        sc = load_scenario(str(path), ["duration_s=2", "dt_s=0.01", "output_dt_s=0.01", "gains.k_a=10"])
+        sc = load_scenario(
+            str(path), ["duration_s=2", "dt_s=0.01", "output_dt_s=0.01", "gains.k_a=10"]
+        )
     except Exception as exc:
-        return verdict("traceback", f"what world printed does not load: {type(exc).__name__}: {str(exc)[:200]}")
+        return verdict(
+            "traceback", f"what world printed does not load: {type(exc).__name__}: {str(exc)[:200]}"
+        )
     try:
         return fly(sc)
     except Exception as exc:
@@ -335,7 +372,11 @@ def run_cli_case(case: hostile.Case, folder: Path, timeout_s: float) -> dict[str
     else:
         done = run_cli_subprocess(argv, timeout_s)
         if done is None:
-            return verdict("hang", f"quadfield {' '.join(a[:60] for a in argv[:8])} ran past {timeout_s:.0f} s", how="subprocess")
+            return verdict(
+                "hang",
+                f"quadfield {' '.join(a[:60] for a in argv[:8])} ran past {timeout_s:.0f} s",
+                how="subprocess",
+            )
         code, out, err = done
         how = "subprocess"
     found = judge_cli(case, argv, code, out, err, folder)
@@ -353,14 +394,22 @@ def run_case(case: hostile.Case, timeout_s: float = 60.0) -> dict[str, Any]:
         write_files(case, folder)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            found = run_cli_case(case, folder, timeout_s) if case.route == "cli" else run_api(case, folder)
+            found = (
+                run_cli_case(case, folder, timeout_s)
+                if case.route == "cli"
+                else run_api(case, folder)
+            )
         if caught and case.route == "api":
-            found["warnings"] = sorted({f"{w.category.__name__}: {w.message}"[:120] for w in caught})[:3]
+            found["warnings"] = sorted(
+                {f"{w.category.__name__}: {w.message}"[:120] for w in caught}
+            )[:3]
         found["expect"] = case.expect
         if case.expect and found["outcome"] in ("accepted", "refused"):
             wanted = {"accept": "accepted", "refuse": "refused"}[case.expect]
             if found["outcome"] != wanted:
-                found["unexpected"] = f"expected {wanted}, got {found['outcome']}: {found['detail'][:200]}"
+                found["unexpected"] = (
+                    f"expected {wanted}, got {found['outcome']}: {found['detail'][:200]}"
+                )
         return found
     except Exception as exc:
         return verdict("traceback", f"fuzz driver: {type(exc).__name__}: {exc}")
@@ -419,7 +468,10 @@ class Worker:
                 pass
             code = self._proc.exitcode
             self._restart()
-            return verdict("traceback", f"the worker died (exit code {code}, a memory limit of {MEMORY_LIMIT_BYTES >> 30} GiB)")
+            return verdict(
+                "traceback",
+                f"the worker died (exit code {code}, a memory limit of {MEMORY_LIMIT_BYTES >> 30} GiB)",
+            )
         self._restart()
         return verdict("hang", f"ran past {limit:.0f} s")
 

@@ -261,7 +261,9 @@ def toml_value(value: Any) -> str:
     if isinstance(value, list | tuple):
         return "[" + ", ".join(toml_value(v) for v in value) + "]"
     if isinstance(value, dict):
-        return "{" + ", ".join(f"{toml_key(str(k))} = {toml_value(v)}" for k, v in value.items()) + "}"
+        return (
+            "{" + ", ".join(f"{toml_key(str(k))} = {toml_value(v)}" for k, v in value.items()) + "}"
+        )
     if isinstance(value, RawToml):
         return value.text
     raise TypeError(f"no TOML for {type(value).__name__}")
@@ -328,7 +330,10 @@ def hostile_text(rng: random.Random) -> str:
     """A string from ``HOSTILE_TEXT``, or random code points (controls included)."""
     if rng.random() < 0.7:
         return rng.choice(HOSTILE_TEXT)
-    return "".join(chr(rng.choice([rng.randint(0, 0x7F), rng.randint(0x80, 0x2FFFF)])) for _ in range(rng.randint(1, 40)))
+    return "".join(
+        chr(rng.choice([rng.randint(0, 0x7F), rng.randint(0x80, 0x2FFFF)]))
+        for _ in range(rng.randint(1, 40))
+    )
 
 
 def any_hostile(rng: random.Random) -> Any:
@@ -385,8 +390,16 @@ def crossing_obstacle(rng: random.Random, kind: str | None = None) -> dict[str, 
         r = rng.choice([small, 0.6, 1.0])
         if rng.random() < 0.4:  # a huge sphere whose surface lies just beside the way
             side = rng.choice([-1.0, 1.0])
-            return {"type": "sphere", "center_m": [x0, side * (big + rng.uniform(-0.5, 0.5)), 7.0], "radius_m": big}
-        return {"type": "sphere", "center_m": [x0, rng.uniform(-0.5, 0.5), 7.0 + rng.uniform(-0.5, 0.5)], "radius_m": r}
+            return {
+                "type": "sphere",
+                "center_m": [x0, side * (big + rng.uniform(-0.5, 0.5)), 7.0],
+                "radius_m": big,
+            }
+        return {
+            "type": "sphere",
+            "center_m": [x0, rng.uniform(-0.5, 0.5), 7.0 + rng.uniform(-0.5, 0.5)],
+            "radius_m": r,
+        }
     if kind == "capsule":
         axis = rng.choice([(0, 1, 0), (0, 0, 1), (0, 1, 1), (0, 1, -1)])
         return {
@@ -397,9 +410,26 @@ def crossing_obstacle(rng: random.Random, kind: str | None = None) -> dict[str, 
         }
     if kind == "cylinder":
         if rng.random() < 0.4:  # infinite and vertical
-            return {"type": "cylinder", "center_m": [x0 + 0.0, rng.uniform(-0.3, 0.3)], "radius_m": rng.choice([small, 0.3, 0.6])}
-        axis = rng.choice([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 1.0], [0.0, 5e-324, 1.0], [1e-300, 1e-300, 0.0]])
-        table: dict[str, Any] = {"type": "cylinder", "center_m": [x0, 0.0, 7.0], "radius_m": rng.choice([small, 0.3, 0.6]), "axis": axis}
+            return {
+                "type": "cylinder",
+                "center_m": [x0 + 0.0, rng.uniform(-0.3, 0.3)],
+                "radius_m": rng.choice([small, 0.3, 0.6]),
+            }
+        axis = rng.choice(
+            [
+                [0.0, 1.0, 0.0],
+                [0.0, 0.0, 1.0],
+                [0.0, 1.0, 1.0],
+                [0.0, 5e-324, 1.0],
+                [1e-300, 1e-300, 0.0],
+            ]
+        )
+        table: dict[str, Any] = {
+            "type": "cylinder",
+            "center_m": [x0, 0.0, 7.0],
+            "radius_m": rng.choice([small, 0.3, 0.6]),
+            "axis": axis,
+        }
         if rng.random() < 0.7:
             table["length_m"] = big
         return table
@@ -410,10 +440,22 @@ def crossing_obstacle(rng: random.Random, kind: str | None = None) -> dict[str, 
         if turn < 0.3:
             table["yaw_rad"] = rng.choice([0.3, -1.0, 1e10, 1e300, math.pi / 2])
         elif turn < 0.5:
-            table["rotation_rpy_rad"] = [rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5), rng.uniform(-1, 1)]
+            table["rotation_rpy_rad"] = [
+                rng.uniform(-0.5, 0.5),
+                rng.uniform(-0.5, 0.5),
+                rng.uniform(-1, 1),
+            ]
         return table
     # halfspace: a wall across the way, solid beyond x0 (normal toward the start)
-    normal = rng.choice([[-1.0, 0.0, 0.0], [-1e-300, 0.0, 0.0], [-5e-324, 0.0, 0.0], [-1e308, 1e308, 0.0], [-1.0, 0.2, 0.1]])
+    normal = rng.choice(
+        [
+            [-1.0, 0.0, 0.0],
+            [-1e-300, 0.0, 0.0],
+            [-5e-324, 0.0, 0.0],
+            [-1e308, 1e308, 0.0],
+            [-1.0, 0.2, 0.1],
+        ]
+    )
     return {"type": "halfspace", "point_m": [x0 + 2.0, 0.0, 7.0], "normal": normal}
 
 
@@ -425,16 +467,44 @@ def degenerate_obstacle(rng: random.Random) -> dict[str, Any]:
             {"type": "halfspace", "point_m": [3.0, 0.0, 7.0], "normal": [-0.0, 0.0, -0.0]},
             {"type": "halfspace", "point_m": [3.0, 0.0, 7.0], "normal": [5e-324, 0.0, 0.0]},
             {"type": "halfspace", "point_m": [3.0, 0.0, 7.0], "normal": [1e308, 1e308, 1e308]},
-            {"type": "cylinder", "center_m": [2.0, 0.0, 7.0], "radius_m": 0.5, "axis": [0.0, 0.0, 0.0]},
-            {"type": "cylinder", "center_m": [2.0, 0.0, 7.0], "radius_m": 0.5, "axis": [5e-324, 5e-324, 5e-324], "length_m": 1.0},
-            {"type": "cylinder", "center_m": [2.0, 0.0, 7.0], "radius_m": 0.5, "axis": [1e308, 1e308, 0.0], "length_m": 1.0},
+            {
+                "type": "cylinder",
+                "center_m": [2.0, 0.0, 7.0],
+                "radius_m": 0.5,
+                "axis": [0.0, 0.0, 0.0],
+            },
+            {
+                "type": "cylinder",
+                "center_m": [2.0, 0.0, 7.0],
+                "radius_m": 0.5,
+                "axis": [5e-324, 5e-324, 5e-324],
+                "length_m": 1.0,
+            },
+            {
+                "type": "cylinder",
+                "center_m": [2.0, 0.0, 7.0],
+                "radius_m": 0.5,
+                "axis": [1e308, 1e308, 0.0],
+                "length_m": 1.0,
+            },
             {"type": "cylinder", "center_m": [2.0, 0.0], "radius_m": 0.5, "length_m": 1.0},
             {"type": "capsule", "a_m": [2.0, 0.0, 7.0], "b_m": [2.0, 0.0, 7.0], "radius_m": 0.5},
             {"type": "capsule", "a_m": [2.0, 0.0, 7.0], "b_m": [2.0, 5e-324, 7.0], "radius_m": 0.5},
             {"type": "box", "center_m": [2.0, 0.0, 7.0], "size_m": [0.0, 1.0, 1.0]},
             {"type": "box", "center_m": [2.0, 0.0, 7.0], "size_m": [5e-324, 5e-324, 5e-324]},
-            {"type": "box", "center_m": [2.0, 0.0, 7.0], "size_m": [1.0, 1.0, 1.0], "yaw_rad": 0.5, "rotation_rpy_rad": [0.0, 0.0, 0.5]},
-            {"type": "box", "center_m": [2.0, 0.0, 7.0], "size_m": [1.0, 1.0, 1.0], "rotation_rpy_rad": [1e308, -1e308, 1e308]},
+            {
+                "type": "box",
+                "center_m": [2.0, 0.0, 7.0],
+                "size_m": [1.0, 1.0, 1.0],
+                "yaw_rad": 0.5,
+                "rotation_rpy_rad": [0.0, 0.0, 0.5],
+            },
+            {
+                "type": "box",
+                "center_m": [2.0, 0.0, 7.0],
+                "size_m": [1.0, 1.0, 1.0],
+                "rotation_rpy_rad": [1e308, -1e308, 1e308],
+            },
             {"type": "sphere", "center_m": [2.0, 0.0, 7.0], "radius_m": 0.0},
             {"type": "sphere", "center_m": [2.0, 0.0, 7.0], "radius_m": -1.0},
             {"type": "sphere", "center_m": [2.0, 0.0, 7.0], "radius_m": 5e-324},
@@ -454,7 +524,9 @@ def random_obstacle(rng: random.Random) -> dict[str, Any]:
         key = rng.choice([k for k in table if k != "type"])
         if isinstance(table[key], list):
             table[key] = list(table[key])
-            table[key][rng.randrange(len(table[key]))] = rng.choice([hostile_number(rng), extreme_length(rng), -extreme_length(rng)])
+            table[key][rng.randrange(len(table[key]))] = rng.choice(
+                [hostile_number(rng), extreme_length(rng), -extreme_length(rng)]
+            )
         else:
             table[key] = rng.choice([hostile_number(rng), extreme_length(rng)])
     return table
@@ -552,7 +624,18 @@ def set_path(data: dict[str, Any], path: tuple[Any, ...], value: Any) -> None:
     node[last] = value
 
 
-def scenario_case(cls: str, data: dict[str, Any] | None = None, text: str | bytes | None = None, *, expect: str | None = None, route: str = "api", overrides: list[str] | None = None, files: dict[str, bytes | str] | None = None, label: str = "", plant: str = "model") -> Case:
+def scenario_case(
+    cls: str,
+    data: dict[str, Any] | None = None,
+    text: str | bytes | None = None,
+    *,
+    expect: str | None = None,
+    route: str = "api",
+    overrides: list[str] | None = None,
+    files: dict[str, bytes | str] | None = None,
+    label: str = "",
+    plant: str = "model",
+) -> Case:
     """A case that loads the scenario ``data`` (or raw ``text``) from ``{dir}/scenario.toml``
     (API: ``load_scenario``; CLI: ``run FILE --out DIR --no-figures``) and flies it when
     accepted."""
@@ -566,7 +649,15 @@ def scenario_case(cls: str, data: dict[str, Any] | None = None, text: str | byte
         for item in overrides or []:
             argv += ["--set", item]
         return Case(cls, "cli", "cli", {"argv": argv}, all_files, expect, label=label)
-    return Case(cls, "api", "load", {"target": target, "overrides": overrides or [], "plant": plant}, all_files, expect, label=label)
+    return Case(
+        cls,
+        "api",
+        "load",
+        {"target": target, "overrides": overrides or [], "plant": plant},
+        all_files,
+        expect,
+        label=label,
+    )
 
 
 def gen_malformed_toml(rng: random.Random, route: str = "api") -> Case:
@@ -581,13 +672,17 @@ def gen_malformed_toml(rng: random.Random, route: str = "api") -> Case:
         text = text[:i] + text[i + 1 :]
     elif how == 2:
         i = rng.randrange(len(text))
-        text = text[:i] + rng.choice([b"[", b"]", b"{", b"=", b'"', b"\n", b"'''", b"[["]) + text[i:]
+        text = (
+            text[:i] + rng.choice([b"[", b"]", b"{", b"=", b'"', b"\n", b"'''", b"[["]) + text[i:]
+        )
     elif how == 3:
         i = rng.randrange(len(text))
         text = text[:i] + b"\x00" + text[i:]
     elif how == 4:
         i = rng.randrange(len(text))
-        text = text[:i] + rng.choice([b"\xff\xfe", b"\xe9", b"\xc3\x28", b"\xed\xa0\x80"]) + text[i:]
+        text = (
+            text[:i] + rng.choice([b"\xff\xfe", b"\xe9", b"\xc3\x28", b"\xed\xa0\x80"]) + text[i:]
+        )
     elif how == 5:
         text = b"\xef\xbb\xbf" + text
     elif how == 6:
@@ -595,15 +690,40 @@ def gen_malformed_toml(rng: random.Random, route: str = "api") -> Case:
     elif how == 7:
         text = text + b"[gains]\nk_a = 1\n"
     else:
-        text = rng.choice([b"", b"\n", b"=", b"[", b"a = ", b"[[obstacles]]\n[[obstacles]]\n", b"x" * 10_000])
+        text = rng.choice(
+            [b"", b"\n", b"=", b"[", b"a = ", b"[[obstacles]]\n[[obstacles]]\n", b"x" * 10_000]
+        )
     return scenario_case("malformed_toml", text=text, route=route, expect=None)
 
 
 def gen_unknown_key(rng: random.Random, route: str = "api") -> Case:
     """A key no table has, at the top or in a table; its name hostile at times."""
     data = base_scenario(rng)
-    key = rng.choice(["speed", "gains_", "Duration_s", "obstacle", "", " ", "k_a ", hostile_text(rng)[:200], "a.b"])
-    where = rng.choice([(), ("gains",), ("start",), ("navigation",), ("limits",), ("laser",), ("vehicle",), ("obstacles", 0)])
+    key = rng.choice(
+        [
+            "speed",
+            "gains_",
+            "Duration_s",
+            "obstacle",
+            "",
+            " ",
+            "k_a ",
+            hostile_text(rng)[:200],
+            "a.b",
+        ]
+    )
+    where = rng.choice(
+        [
+            (),
+            ("gains",),
+            ("start",),
+            ("navigation",),
+            ("limits",),
+            ("laser",),
+            ("vehicle",),
+            ("obstacles", 0),
+        ]
+    )
     set_path(data, (*where, key), rng.choice([1.0, "x", True]))
     return scenario_case("unknown_key", data, route=route, expect="refuse")
 
@@ -611,7 +731,11 @@ def gen_unknown_key(rng: random.Random, route: str = "api") -> Case:
 def gen_wrong_type(rng: random.Random, route: str = "api") -> Case:
     """A numeric, vector or text key given a value of the wrong type."""
     data = base_scenario(rng)
-    path = rng.choice(NUMERIC_PATHS + TEXT_PATHS + [("start", "position_m"), ("goal",), ("gains",), ("obstacles",)])
+    path = rng.choice(
+        NUMERIC_PATHS
+        + TEXT_PATHS
+        + [("start", "position_m"), ("goal",), ("gains",), ("obstacles",)]
+    )
     set_path(data, path, wrong_type(rng))
     return scenario_case("wrong_type", data, route=route)
 
@@ -651,9 +775,21 @@ def gen_huge_list(rng: random.Random, route: str = "api") -> Case:
     """A list of up to a million elements where a vector or a short list goes."""
     data = base_scenario(rng)
     n = rng.choice([4, 1000, 100_000, 1_000_000])
-    path = rng.choice([("start", "position_m"), ("goal", "position_m"), ("obstacles",), ("name",), ("obstacles", 0, "center_m")])
+    path = rng.choice(
+        [
+            ("start", "position_m"),
+            ("goal", "position_m"),
+            ("obstacles",),
+            ("name",),
+            ("obstacles", 0, "center_m"),
+        ]
+    )
     text = toml_document(data)
-    item = "0.0" if path[-1] != "obstacles" else '{type = "sphere", center_m = [2.0, 3.0, 7.0], radius_m = 0.1}'
+    item = (
+        "0.0"
+        if path[-1] != "obstacles"
+        else '{type = "sphere", center_m = [2.0, 3.0, 7.0], radius_m = 0.1}'
+    )
     if path[-1] == "obstacles":
         n = min(n, 100_000)
     body = "[" + ", ".join([item] * n) + "]"
@@ -663,16 +799,32 @@ def gen_huge_list(rng: random.Random, route: str = "api") -> Case:
         table = dict(data[path[0]])
         table.pop(path[1])
         lines = [ln for ln in text.splitlines() if not ln.startswith(path[0] + " ")]
-        text = "\n".join(lines) + f"\n[{path[0]}]\n{path[1]} = {body}\n" + "".join(f"{k} = {toml_value(v)}\n" for k, v in table.items())
+        text = (
+            "\n".join(lines)
+            + f"\n[{path[0]}]\n{path[1]} = {body}\n"
+            + "".join(f"{k} = {toml_value(v)}\n" for k, v in table.items())
+        )
     else:
-        text = "\n".join(ln for ln in text.splitlines() if not ln.startswith(path[0] + " ")) + f"\n{path[0]} = {body}\n"
-    return scenario_case("huge_list", text=text, route=route, expect="refuse" if n > 4 or path[-1] != "obstacles" else None)
+        text = (
+            "\n".join(ln for ln in text.splitlines() if not ln.startswith(path[0] + " "))
+            + f"\n{path[0]} = {body}\n"
+        )
+    return scenario_case(
+        "huge_list",
+        text=text,
+        route=route,
+        expect="refuse" if n > 4 or path[-1] != "obstacles" else None,
+    )
 
 
 def gen_empty_value(rng: random.Random, route: str = "api") -> Case:
     """A key given an empty string, list or table."""
     data = base_scenario(rng)
-    path = rng.choice(NUMERIC_PATHS + TEXT_PATHS + [("start",), ("goal",), ("gains",), ("obstacles",), ("start", "position_m")])
+    path = rng.choice(
+        NUMERIC_PATHS
+        + TEXT_PATHS
+        + [("start",), ("goal",), ("gains",), ("obstacles",), ("start", "position_m")]
+    )
     set_path(data, path, rng.choice(["", [], {}]))
     return scenario_case("empty_value", data, route=route)
 
@@ -690,7 +842,9 @@ def gen_obstacles(rng: random.Random, route: str = "api") -> Case:
 def gen_degenerate(rng: random.Random, route: str = "api") -> Case:
     """Zero or tiny normals and axes, zero sizes, unknown kinds."""
     data = base_scenario(rng)
-    data["obstacles"] = [degenerate_obstacle(rng)] + ([crossing_obstacle(rng)] if rng.random() < 0.5 else [])
+    data["obstacles"] = [degenerate_obstacle(rng)] + (
+        [crossing_obstacle(rng)] if rng.random() < 0.5 else []
+    )
     return scenario_case("obstacle_degenerate", data, route=route)
 
 
@@ -768,7 +922,13 @@ def gen_set_override(rng: random.Random, route: str = "api") -> Case:
             key = rng.choice(ODD_KEYS)
         else:
             key = ".".join(str(p) for p in rng.choice(NUMERIC_PATHS + TEXT_PATHS))
-        value = rng.choice(ODD_VALUES) if rng.random() < 0.7 else toml_value(any_hostile(rng)) if rng.random() < 0.9 else "x"
+        value = (
+            rng.choice(ODD_VALUES)
+            if rng.random() < 0.7
+            else toml_value(any_hostile(rng))
+            if rng.random() < 0.9
+            else "x"
+        )
         sets.append(f"{key}={value}" if rng.random() < 0.95 else key)
     return scenario_case("set_override", data, route=route, overrides=sets)
 
@@ -778,10 +938,18 @@ def gen_with_overrides(rng: random.Random) -> Case:
     500-deep lists, non-string keys, objects)."""
     overrides: dict[Any, Any] = {}
     for _ in range(rng.choice([1, 1, 2])):
-        key: Any = rng.choice(ODD_KEYS) if rng.random() < 0.4 else ".".join(str(p) for p in rng.choice(NUMERIC_PATHS + TEXT_PATHS))
+        key: Any = (
+            rng.choice(ODD_KEYS)
+            if rng.random() < 0.4
+            else ".".join(str(p) for p in rng.choice(NUMERIC_PATHS + TEXT_PATHS))
+        )
         if rng.random() < 0.05:
             key = rng.choice([0, None, 1.5, ("gains", "k_a")])
-        value = any_hostile(rng) if rng.random() < 0.9 else rng.choice([object(), {1, 2}, b"bytes", nested(500, "list")])
+        value = (
+            any_hostile(rng)
+            if rng.random() < 0.9
+            else rng.choice([object(), {1, 2}, b"bytes", nested(500, "list")])
+        )
         if isinstance(value, RawToml):
             value = value.text
         overrides[key] = value
@@ -827,22 +995,53 @@ def gen_preset(rng: random.Random, route: str = "api") -> Case:
         fields[rng.choice(list(PRESET_FIELDS))] = wrong_type(rng)
         files["vehicle.toml"] = preset_text(fields).encode()
     elif how == 4:
-        files["vehicle.toml"] = preset_text(fields, rng.choice(["guessed = 5\n", "guessed = [5]\n", 'guessed = ["nope"]\n', "physical = 1\n", "extra_key = 1\n", 'notes = "\\u001b[31m"\n'])).encode()
+        files["vehicle.toml"] = preset_text(
+            fields,
+            rng.choice(
+                [
+                    "guessed = 5\n",
+                    "guessed = [5]\n",
+                    'guessed = ["nope"]\n',
+                    "physical = 1\n",
+                    "extra_key = 1\n",
+                    'notes = "\\u001b[31m"\n',
+                ]
+            ),
+        ).encode()
     elif how == 5:
-        files["vehicle.toml"] = preset_text(fields, f"deep = {nested_text(rng.choice([200, 500, 600]), rng.choice(['list', 'table']))}\n").encode()
+        files["vehicle.toml"] = preset_text(
+            fields,
+            f"deep = {nested_text(rng.choice([200, 500, 600]), rng.choice(['list', 'table']))}\n",
+        ).encode()
     elif how == 6:
-        files["vehicle.toml"] = (preset_text(fields) + '# caf\xe9\nnotes = "na\xefve"\n').encode("latin-1")
+        files["vehicle.toml"] = (preset_text(fields) + '# caf\xe9\nnotes = "na\xefve"\n').encode(
+            "latin-1"
+        )
     elif how == 7:
-        files["vehicle.toml"] = rng.choice([b"", b"\x00" * 100, b"\xff\xfe\x00m", b"mass_kg = ", preset_text(fields).encode()[:50]])
+        files["vehicle.toml"] = rng.choice(
+            [b"", b"\x00" * 100, b"\xff\xfe\x00m", b"mass_kg = ", preset_text(fields).encode()[:50]]
+        )
     elif how == 8:
         kind = rng.choice(["@dir", "@fifo", "@link:/dev/zero", "@link:/nonexistent/x.toml"])
         files["vehicle.toml"] = kind
         stream = kind in ("@fifo", "@link:/dev/zero")
     elif how == 9:
-        preset_path = rng.choice(["/dev/zero", "/dev/null", "/dev/full", "/proc/self/mem", "/", "/etc", "{dir}"])
+        preset_path = rng.choice(
+            ["/dev/zero", "/dev/null", "/dev/full", "/proc/self/mem", "/", "/etc", "{dir}"]
+        )
         stream = preset_path in ("/dev/zero", "/proc/self/mem")
     elif how == 10:
-        preset_path = rng.choice(["{dir}/" + "a" * 300 + ".toml", "{dir}/" + "a/" * 3000 + "x.toml", "x" * 5000, "{dir}/missing.toml", "report\x00.toml", "\x1b[31m.toml", "report "])
+        preset_path = rng.choice(
+            [
+                "{dir}/" + "a" * 300 + ".toml",
+                "{dir}/" + "a/" * 3000 + "x.toml",
+                "x" * 5000,
+                "{dir}/missing.toml",
+                "report\x00.toml",
+                "\x1b[31m.toml",
+                "report ",
+            ]
+        )
     else:
         fields.pop(rng.choice(list(PRESET_FIELDS)))
         fields[rng.choice(list(PRESET_FIELDS))] = rng.choice([10**400, 10**5000, -(10**400)])
@@ -863,24 +1062,44 @@ def gen_preset(rng: random.Random, route: str = "api") -> Case:
 def gen_generator(rng: random.Random, route: str = "api") -> Case:
     """A world generator with one to three hostile parameters or seeds; the world is flown
     (2 s) when made."""
-    name = rng.choice(sorted(GENERATOR_PARAMS)) if rng.random() < 0.95 else rng.choice(["nope", "", "\x1b[31m", "a" * 5000])
+    name = (
+        rng.choice(sorted(GENERATOR_PARAMS))
+        if rng.random() < 0.95
+        else rng.choice(["nope", "", "\x1b[31m", "a" * 5000])
+    )
     known = GENERATOR_PARAMS.get(name, {"count": 1})
     params: dict[str, Any] = {}
     for _ in range(rng.choice([0, 1, 1, 2, 3])):
-        key = rng.choice(list(known)) if rng.random() < 0.9 else rng.choice(["unknown", "", "count ", "\x1b[31m"])
+        key = (
+            rng.choice(list(known))
+            if rng.random() < 0.9
+            else rng.choice(["unknown", "", "count ", "\x1b[31m"])
+        )
         base = known.get(key, 1.0)
         if isinstance(base, list) and rng.random() < 0.6:
             value: Any = json.loads(json.dumps(base))
             flat = value if not isinstance(value[0], list) else value[rng.randrange(len(value))]
-            flat[rng.randrange(len(flat))] = rng.choice([hostile_number(rng), extreme_length(rng), -extreme_length(rng)])
+            flat[rng.randrange(len(flat))] = rng.choice(
+                [hostile_number(rng), extreme_length(rng), -extreme_length(rng)]
+            )
         elif rng.random() < 0.75:
-            value = rng.choice([hostile_number(rng), extreme_length(rng), rng.choice([0, 1, 10, 10_000, 100_000, 100_001])])
+            value = rng.choice(
+                [
+                    hostile_number(rng),
+                    extreme_length(rng),
+                    rng.choice([0, 1, 10, 10_000, 100_000, 100_001]),
+                ]
+            )
         else:
             value = any_hostile(rng)
             if isinstance(value, RawToml):
                 value = value.text
         params[key] = value
-    seed: Any = rng.choice([0, 1, 7, 2**31, 2**32, 2**63, 2**64, -1, 10**400]) if rng.random() < 0.5 else rng.randint(0, 2**32 - 1)
+    seed: Any = (
+        rng.choice([0, 1, 7, 2**31, 2**32, 2**63, 2**64, -1, 10**400])
+        if rng.random() < 0.5
+        else rng.randint(0, 2**32 - 1)
+    )
     if name == "random_spheres" and rng.random() < 0.3:
         params["region_m"] = [[0.0, extreme_length(rng)], [0.0, 20.0], [2.0, 12.0]]
     if route == "cli":
@@ -902,13 +1121,52 @@ def gen_world_cli(rng: random.Random) -> Case:
     if pick == 0:
         argv += ["--seed", rng.choice(["-1", "1e3", "1" + "0" * 400, "", "x", "nan", "0x10", "٣"])]
     elif pick == 1:
-        argv += ["--param", rng.choice(["=", "x", "count", "count=", "count=1" + "0" * 400, "count=" + "[" * 500 + "]" * 500, "=1", "count=1=2", "\x1b[31m=1"])]
+        argv += [
+            "--param",
+            rng.choice(
+                [
+                    "=",
+                    "x",
+                    "count",
+                    "count=",
+                    "count=1" + "0" * 400,
+                    "count=" + "[" * 500 + "]" * 500,
+                    "=1",
+                    "count=1=2",
+                    "\x1b[31m=1",
+                ]
+            ),
+        ]
     elif pick == 2:
-        argv += ["--start", rng.choice(["[1, 2]", "[nan, 0, 7]", "[1e308, 0, 7]", "[1" + "0" * 400 + ", 0, 7]", "x", "", "[" * 500 + "]" * 500, "[0, 0, 7, 9]"]), "--goal", "[8, 0, 7]"]
+        argv += [
+            "--start",
+            rng.choice(
+                [
+                    "[1, 2]",
+                    "[nan, 0, 7]",
+                    "[1e308, 0, 7]",
+                    "[1" + "0" * 400 + ", 0, 7]",
+                    "x",
+                    "",
+                    "[" * 500 + "]" * 500,
+                    "[0, 0, 7, 9]",
+                ]
+            ),
+            "--goal",
+            "[8, 0, 7]",
+        ]
     elif pick == 3:
-        argv += ["--goal", rng.choice(["[1e308, 0, 7]", "[-1e308, 1e308, 7]", "[5e-324, 0, 7]", "[inf, 0, 7]"]), "--start", "[0, 0, 7]"]
+        argv += [
+            "--goal",
+            rng.choice(["[1e308, 0, 7]", "[-1e308, 1e308, 7]", "[5e-324, 0, 7]", "[inf, 0, 7]"]),
+            "--start",
+            "[0, 0, 7]",
+        ]
     elif pick == 4:
-        argv += ["--duration", rng.choice(["nan", "inf", "-1", "0", "1e308", "5e-324", "x", "1" + "0" * 400])]
+        argv += [
+            "--duration",
+            rng.choice(["nan", "inf", "-1", "0", "1e308", "5e-324", "x", "1" + "0" * 400]),
+        ]
     else:
         argv += [rng.choice(["--bogus", "--seed", "--param", "--describe=3", "-x"])]
     return Case("world_cli", "cli", "cli", {"argv": argv})
@@ -922,7 +1180,19 @@ def rotorpy_base(rng: random.Random) -> dict[str, Any]:
     blocks = []
     for _ in range(rng.randint(0, 3)):
         x0 = rng.uniform(0.8, 3.0)
-        blocks.append({"extents": [x0, x0 + rng.uniform(0.1, 2.0), -rng.uniform(0.1, 3), rng.uniform(0.1, 3), 0.0, rng.uniform(5, 12)], "color": [1, 0, 0]})
+        blocks.append(
+            {
+                "extents": [
+                    x0,
+                    x0 + rng.uniform(0.1, 2.0),
+                    -rng.uniform(0.1, 3),
+                    rng.uniform(0.1, 3),
+                    0.0,
+                    rng.uniform(5, 12),
+                ],
+                "color": [1, 0, 0],
+            }
+        )
     return {"bounds": {"extents": [-10.0, 20.0, -10.0, 10.0, 0.0, 15.0]}, "blocks": blocks}
 
 
@@ -946,7 +1216,27 @@ def gen_rotorpy(rng: random.Random, route: str = "api") -> Case:
     if how <= 2 and world["blocks"]:
         i = rng.randrange(len(world["blocks"]))
         j = rng.randrange(6)
-        token = rng.choice(["NaN", "Infinity", "-Infinity", "1e400", "-1e400", "1" + "0" * 400, "1" + "0" * 5000, "5e-324", "-0.0", "1e308", "-1e308", "1e154", '"1"', "true", "null", "[]", "{}"])
+        token = rng.choice(
+            [
+                "NaN",
+                "Infinity",
+                "-Infinity",
+                "1e400",
+                "-1e400",
+                "1" + "0" * 400,
+                "1" + "0" * 5000,
+                "5e-324",
+                "-0.0",
+                "1e308",
+                "-1e308",
+                "1e154",
+                '"1"',
+                "true",
+                "null",
+                "[]",
+                "{}",
+            ]
+        )
         ext = [json_number(v) for v in world["blocks"][i]["extents"]]
         ext[j] = token
         world["blocks"][i]["extents"] = "@@"
@@ -956,16 +1246,48 @@ def gen_rotorpy(rng: random.Random, route: str = "api") -> Case:
         world["blocks"].append({"extents": [1.0, 1.5, -huge, huge, -huge, huge]})
         text = json.dumps(world)
     elif how == 4:
-        text = rng.choice(['{"bounds": ' + "[" * 100_000 + "]" * 100_000 + "}", "[" * 5000 + "]" * 5000, '{"bounds": {"extents": [0,1,0,1,0,1]}, "bounds": {}}', "", "null", "[]", '"x"', "{"])
+        text = rng.choice(
+            [
+                '{"bounds": ' + "[" * 100_000 + "]" * 100_000 + "}",
+                "[" * 5000 + "]" * 5000,
+                '{"bounds": {"extents": [0,1,0,1,0,1]}, "bounds": {}}',
+                "",
+                "null",
+                "[]",
+                '"x"',
+                "{",
+            ]
+        )
     elif how == 5:
-        text = text.replace('"blocks"', '"blocks", "\xe9": 1, "blocks2"', 1).encode("latin-1", "replace").decode("latin-1")
+        text = (
+            text.replace('"blocks"', '"blocks", "\xe9": 1, "blocks2"', 1)
+            .encode("latin-1", "replace")
+            .decode("latin-1")
+        )
         raw = text.encode("latin-1", "replace")
         return _rotorpy_case(rng, raw, route)
     elif how == 6:
-        world["blocks"] = rng.choice([{"a": 1}, "x", [1, 2], [{"extents": [0, 1, 0, 1, 0]}], [{"extents": [1, 0, 0, 1, 0, 1]}], [{"extents": "0 1 0 1 0 1"}]])
+        world["blocks"] = rng.choice(
+            [
+                {"a": 1},
+                "x",
+                [1, 2],
+                [{"extents": [0, 1, 0, 1, 0]}],
+                [{"extents": [1, 0, 0, 1, 0, 1]}],
+                [{"extents": "0 1 0 1 0 1"}],
+            ]
+        )
         text = json.dumps(world)
     else:
-        world["bounds"] = rng.choice([None, [], {"extents": None}, {"extents": [0, 0, 0, 0, 0, 0]}, {"extents": [-1e308, 1e308, -1e308, 1e308, -1e308, 1e308]}])
+        world["bounds"] = rng.choice(
+            [
+                None,
+                [],
+                {"extents": None},
+                {"extents": [0, 0, 0, 0, 0, 0]},
+                {"extents": [-1e308, 1e308, -1e308, 1e308, -1e308, 1e308]},
+            ]
+        )
         text = json.dumps(world)
     return _rotorpy_case(rng, text.encode("utf-8", "surrogatepass"), route)
 
@@ -973,7 +1295,16 @@ def gen_rotorpy(rng: random.Random, route: str = "api") -> Case:
 def _rotorpy_case(rng: random.Random, raw: bytes, route: str) -> Case:
     files: dict[str, bytes | str] = {"world.json": raw}
     if route == "cli":
-        argv = ["world", "{dir}/world.json", "--start", "[0, 0, 7]", "--goal", "[8, 0, 7]", "--duration", "2"]
+        argv = [
+            "world",
+            "{dir}/world.json",
+            "--start",
+            "[0, 0, 7]",
+            "--goal",
+            "[8, 0, 7]",
+            "--duration",
+            "2",
+        ]
         if rng.random() < 0.2:
             argv += ["--param", "x=1"]
         if rng.random() < 0.2:
@@ -1045,14 +1376,25 @@ def corpus_cases() -> list[Case]:
         raw = path.read_bytes()
         expect = _expectation(raw)
         for route in ("api", "cli"):
-            case = scenario_case("corpus_scenario", text=raw, route=route, expect=expect, label=path.name)
+            case = scenario_case(
+                "corpus_scenario", text=raw, route=route, expect=expect, label=path.name
+            )
             cases.append(case)
     for path in sorted((CORPUS / "presets").glob("*.toml")):
         raw = path.read_bytes()
         data = json.loads(json.dumps(BASE_SCENARIO))
         data["vehicle"] = {"preset": "{dir}/vehicle.toml"}
         for route in ("api", "cli"):
-            cases.append(scenario_case("corpus_preset", data, route=route, files={"vehicle.toml": raw}, expect=_expectation(raw), label=path.name))
+            cases.append(
+                scenario_case(
+                    "corpus_preset",
+                    data,
+                    route=route,
+                    files={"vehicle.toml": raw},
+                    expect=_expectation(raw),
+                    label=path.name,
+                )
+            )
     for path in sorted((CORPUS / "rotorpy").glob("*.json")):
         raw = path.read_bytes()
         rng = random.Random(0)
@@ -1065,15 +1407,21 @@ def corpus_cases() -> list[Case]:
         data = json.loads(json.dumps(BASE_SCENARIO))
         data["obstacles"] = [{"type": "sphere", "center_m": [2.0, 3.0, 7.0], "radius_m": 0.5}]
         for route in ("api", "cli"):
-            cases.append(scenario_case("corpus_override", data, route=route, overrides=[line], label=line[:60]))
+            cases.append(
+                scenario_case(
+                    "corpus_override", data, route=route, overrides=[line], label=line[:60]
+                )
+            )
     for line in _lines(CORPUS / "params.txt"):
         argv = line.split("\t")
-        cases.append(Case("corpus_world", "cli", "cli", {"argv": ["world", *argv]}, label=line[:60]))
+        cases.append(
+            Case("corpus_world", "cli", "cli", {"argv": ["world", *argv]}, label=line[:60])
+        )
     return cases
 
 
 def _expectation(raw: bytes) -> str | None:
-    """"accept" or "refuse" from a first line ``# expect: ...`` (None for "any" or none)."""
+    """ "accept" or "refuse" from a first line ``# expect: ...`` (None for "any" or none)."""
     first = raw.split(b"\n", 1)[0].decode("utf-8", "replace").strip()
     prefix = "# expect:"
     said = first[len(prefix) :].strip() if first.startswith(prefix) else ""

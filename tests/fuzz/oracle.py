@@ -29,11 +29,11 @@ import numpy as np
 
 CONTEXT = decimal.Context(prec=1600, Emax=10**7, Emin=-(10**7), traps=[decimal.InvalidOperation])
 """1 600 digits: every sum or difference of two float64 values is exact."""
-APPROX = decimal.Context(prec=60, Emax=10**7, Emin=-(10**7), traps=[decimal.InvalidOperation])
-"""Square roots and quotients: 60 digits, their error carried in the uncertainty."""
-APPROX_RELATIVE = 1e-25
-"""Uncertainty (relative to the largest magnitude involved) that the 60-digit square roots and
-quotients leave: a square root of a difference that cancels keeps half the digits."""
+APPROX = decimal.Context(prec=700, Emax=10**7, Emin=-(10**7), traps=[decimal.InvalidOperation])
+"""Square roots and quotients: 700 digits (float64 magnitudes span 632 orders), their error carried in the uncertainty."""
+APPROX_RELATIVE = Decimal("1e-650")
+"""Uncertainty (relative to the largest magnitude involved) that the 700-digit square roots and
+quotients leave (none of them follows a cancelling difference)."""
 ZERO = Decimal(0)
 MESSAGE_MAX = 1000
 """Longest acceptable error message (characters)."""
@@ -89,7 +89,11 @@ def signed_distance(obs: dict[str, Any], point: Sequence[float]) -> tuple[Decima
         a, b = _vec(obs["a_m"]), _vec(obs["b_m"])
         ab, ap = _sub(b, a), _sub(p, a)
         length2 = _dot(ab, ab)
-        t = ZERO if length2 == 0 else min(max(APPROX.divide(_dot(ap, ab), length2), ZERO), Decimal(1))
+        t = (
+            ZERO
+            if length2 == 0
+            else min(max(APPROX.divide(_dot(ap, ab), length2), ZERO), Decimal(1))
+        )
         closest = [CONTEXT.add(ai, CONTEXT.multiply(t, di)) for ai, di in zip(a, ab, strict=True)]
         return CONTEXT.subtract(_norm(_sub(p, closest)), D(obs["radius_m"])), ZERO
     if kind == "halfspace":
@@ -111,9 +115,10 @@ def signed_distance(obs: dict[str, Any], point: Sequence[float]) -> tuple[Decima
         if size == 0:
             return None
         w = _sub(p, _vec(centre))
-        along = APPROX.divide(_dot(w, u), size)
-        radial2 = CONTEXT.subtract(_dot(w, w), CONTEXT.multiply(along, along))
-        radial = APPROX.sqrt(max(radial2, ZERO))
+        ratio = APPROX.divide(_dot(w, u), _dot(u, u))
+        perp = [CONTEXT.subtract(wi, CONTEXT.multiply(ratio, ui)) for wi, ui in zip(w, u, strict=True)]
+        radial = _norm(perp)
+        along = CONTEXT.multiply(ratio, size)
         dr = CONTEXT.subtract(radial, D(obs["radius_m"]))
         if half is None:
             return dr, ZERO
@@ -131,7 +136,10 @@ def signed_distance(obs: dict[str, Any], point: Sequence[float]) -> tuple[Decima
             spread = CONTEXT.multiply(Decimal(ROTATION_ULP * 3), sum((abs(x) for x in w), ZERO))
         else:
             local, spread = w, ZERO
-        q = [CONTEXT.subtract(abs(x), CONTEXT.multiply(D(s), Decimal("0.5"))) for x, s in zip(local, obs["size_m"], strict=True)]
+        q = [
+            CONTEXT.subtract(abs(x), CONTEXT.multiply(D(s), Decimal("0.5")))
+            for x, s in zip(local, obs["size_m"], strict=True)
+        ]
         return _rounded_box_distance(q), spread
     return None
 
@@ -153,7 +161,7 @@ def closer_than(obs: dict[str, Any], point: Sequence[float], limit: float) -> bo
     if found is None:
         return None
     distance, spread = found
-    spread = CONTEXT.add(spread, CONTEXT.multiply(Decimal(APPROX_RELATIVE), _scale(obs, point)))
+    spread = CONTEXT.add(spread, CONTEXT.multiply(APPROX_RELATIVE, _scale(obs, point)))
     bound = D(limit)
     if CONTEXT.add(distance, spread) < bound:
         return True
@@ -222,7 +230,9 @@ def integrity_violations(
                     f"row {i} position {p.tolist()} is {what} obstacle {j} ({_brief(obs)}) "
                     f"but collided is false, status {metrics.get('status')!r}"
                 )
-            elif clearance is not None and closer_than(obs, p, float(clearance) + vehicle_radius_m - slack - 1e-9):
+            elif clearance is not None and closer_than(
+                obs, p, float(clearance) + vehicle_radius_m - slack - 1e-9
+            ):
                 found.append(
                     f"row {i} position {p.tolist()} is closer to obstacle {j} ({_brief(obs)}) "
                     f"than min_clearance_m {clearance} allows"
@@ -233,7 +243,9 @@ def integrity_violations(
         # obstacles present: the clearance is a finite number unless every one is out of reach
         near = [j for j, obs in enumerate(tables) if closer_than(obs, rows[0], 1e300) is True]
         if near and all(np.all(np.isfinite(r)) for r in rows[:1]):
-            found.append(f"min_clearance_m is missing although obstacle {near[0]} ({_brief(tables[near[0]])}) is within reach")
+            found.append(
+                f"min_clearance_m is missing although obstacle {near[0]} ({_brief(tables[near[0]])}) is within reach"
+            )
     return found
 
 
