@@ -18,7 +18,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import quadfield
 from quadfield import InputError
 from quadfield.world import kinds as K
 from quadfield.world.domain import MAX_DIVERGENCE_M, MIN_SIZE_M, WORLD_LIMIT_M
@@ -260,7 +259,7 @@ def test_builders_refuse_sizes_below_the_smallest(x):
         lambda: row_for_box((0.0, 0.0, 0.0), (0.5 * x, 1.0, 1.0)),
         lambda: row_for_cylinder((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), x),
     ):
-        with pytest.raises(ValueError, match="at least|positive"):
+        with pytest.raises(ValueError, match=r"at least|positive"):
             build()
 
 
@@ -305,7 +304,9 @@ def test_a_start_just_outside_a_huge_sphere_is_accepted(azimuth, elevation, radi
     exact = float(exact_distance(K.SPHERE, row_for_sphere(centre, radius)[1], list(start)))
     if exact <= 0.5 + 1e-6:
         return
-    sc = _scenario([sphere], start, (start[0] + direction[0], start[1] + direction[1], 7.0 + direction[2]))
+    sc = _scenario(
+        [sphere], start, (start[0] + direction[0], start[1] + direction[1], 7.0 + direction[2])
+    )
     kinds, data = world_from_shapes([row_for_sphere(centre, radius)])
     assert abs(distance_to(kinds, data, 0, *start)[0] - exact) <= TOLERANCE_M
     assert sc.obstacles[0].radius_m == radius
@@ -324,14 +325,29 @@ def test_the_reports_case_a_sphere_ten_metres_below_the_start():
 @pytest.mark.parametrize(
     ("obstacle", "key"),
     [
-        ({"type": "capsule", "a_m": [-1e154, 3.5, 7], "b_m": [1e154, 3.5, 7], "radius_m": 1}, "obstacles.0.a_m.0"),
+        (
+            {"type": "capsule", "a_m": [-1e154, 3.5, 7], "b_m": [1e154, 3.5, 7], "radius_m": 1},
+            "obstacles.0.a_m.0",
+        ),
         ({"type": "sphere", "center_m": [5, 0, 7], "radius_m": 1e155}, "obstacles.0.radius_m"),
         ({"type": "box", "center_m": [5, 0, 7], "size_m": [1e155, 1, 1]}, "obstacles.0.size_m.0"),
         ({"type": "cylinder", "center_m": [5, 0], "radius_m": 1e155}, "obstacles.0.radius_m"),
-        ({"type": "cylinder", "center_m": [5, 0, 7], "radius_m": 1, "length_m": 1e-9}, "obstacles.0.length_m"),
-        ({"type": "halfspace", "point_m": [0, 0, -1e7], "normal": [0, 0, 1]}, "obstacles.0.point_m.2"),
-        ({"type": "halfspace", "point_m": [0, 0, -1], "normal": [0, 0, 1e-9]}, "obstacles.0.normal"),
-        ({"type": "cylinder", "center_m": [5, 0], "radius_m": 1, "axis": [1e9, 0, 0]}, "obstacles.0.axis.0"),
+        (
+            {"type": "cylinder", "center_m": [5, 0, 7], "radius_m": 1, "length_m": 1e-9},
+            "obstacles.0.length_m",
+        ),
+        (
+            {"type": "halfspace", "point_m": [0, 0, -1e7], "normal": [0, 0, 1]},
+            "obstacles.0.point_m.2",
+        ),
+        (
+            {"type": "halfspace", "point_m": [0, 0, -1], "normal": [0, 0, 1e-9]},
+            "obstacles.0.normal",
+        ),
+        (
+            {"type": "cylinder", "center_m": [5, 0], "radius_m": 1, "axis": [1e9, 0, 0]},
+            "obstacles.0.axis.0",
+        ),
     ],
 )
 def test_geometry_past_the_domain_is_refused_naming_the_key(obstacle, key):

@@ -190,6 +190,9 @@ _UNION_TAGS = (
     "waypoints",
 )
 
+_MEMBER_TAGS = ("float", "int", "constrained-float", "constrained-int", "none")
+"""The tags pydantic puts after a key for the member of a union (``1.5 | [re, im]``)."""
+
 AUTHORS_LASER = {
     "pattern": "block",
     "horizontal_rays": 45,
@@ -210,8 +213,8 @@ def _location(raw_loc: list[Any]) -> str:
         str(p)
         for i, p in enumerate(raw_loc)
         if not (
-            isinstance(p, str) and p.startswith("tuple[")
-        )  # a union member: tuple[float, float]
+            isinstance(p, str) and (p.startswith(("tuple[", "function-")) or p in _MEMBER_TAGS)
+        )  # a union member: tuple[float, float], constrained-float
         and not (
             p in _UNION_TAGS
             and i > 0
@@ -251,9 +254,19 @@ def input_error(exc: ValidationError, where: str) -> InputError:
     """One InputError for a failed validation: the first key and its problem, then every
     other key with its problem on the same line (one problem per key)."""
     problems: dict[str, str] = {}
+    mismatch: set[str] = set()
     for err in exc.errors():
         key, msg = _problem(err)
-        problems.setdefault(key, msg)
+        # a value of the right shape but out of bounds says more than "not the other member of
+        # the union" (a pole -2e6 is ">= -1e6" rather than "not a tuple")
+        if key not in problems or (key in mismatch and not str(err["type"]).endswith("_type")):
+            problems[key] = msg
+            mismatch.discard(key)
+            if str(err["type"]).endswith("_type"):
+                mismatch.add(key)
+    # a container refused because an item was (the item's error says why) is not another problem
+    for parent in [k for k in problems if any(o.startswith(f"{k}.") for o in problems)]:
+        del problems[parent]
     (key, msg), *others = problems.items()
     if others:
         msg += "; also " + "; ".join(f"key '{k}': {m}" if k else m for k, m in others)
