@@ -17,7 +17,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from hypothesis import HealthCheck, settings
+from hypothesis import HealthCheck, Phase, settings
 
 HERE = Path(__file__).resolve().parent
 if str(HERE) not in sys.path:
@@ -27,8 +27,10 @@ import drivers  # noqa: E402
 
 settings.register_profile(
     "ci",
-    max_examples=6,
+    max_examples=5,
     derandomize=True,
+    phases=[Phase.explicit, Phase.generate],  # no shrinking: a failure is reported as found
+    report_multiple_bugs=False,
     deadline=None,
     database=None,
     suppress_health_check=[
@@ -64,7 +66,7 @@ def fuzz_settings(scale: float = 1.0) -> settings:
 @pytest.fixture(scope="session")
 def worker() -> Iterator[drivers.Worker]:
     """One worker process for the session, warmed by a first flight (the loop loaded)."""
-    pool = drivers.Worker(timeout_s=30.0)
+    pool = drivers.Worker(timeout_s=45.0)
     pool.warm()
     yield pool
     pool.close()

@@ -404,7 +404,11 @@ def run_case(case: hostile.Case, timeout_s: float = 60.0) -> dict[str, Any]:
                 {f"{w.category.__name__}: {w.message}"[:120] for w in caught}
             )[:3]
         found["expect"] = case.expect
-        if case.expect and found["outcome"] in ("accepted", "refused"):
+        if case.expect and case.expect.startswith("not:"):
+            word = case.expect[len("not:") :].strip()
+            if found["outcome"] == "refused" and word in found["detail"]:
+                found["unexpected"] = f"refused saying {word!r}: {found['detail'][:200]}"
+        elif case.expect and found["outcome"] in ("accepted", "refused"):
             wanted = {"accept": "accepted", "refuse": "refused"}[case.expect]
             if found["outcome"] != wanted:
                 found["unexpected"] = (

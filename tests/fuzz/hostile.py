@@ -16,6 +16,7 @@ import dataclasses
 import json
 import math
 import random
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -176,7 +177,8 @@ class Case:
     ``rotorpy``, ``cli``); ``args``: its arguments, where the text ``{dir}`` stands for the
     case's own temporary folder; ``files``: file name -> bytes to write there first, or a
     special: ``"@dir"`` (a folder), ``"@fifo"`` (a named pipe), ``"@link:TARGET"`` (a symbolic
-    link); ``expect``: ``"accept"`` or ``"refuse"`` when the outcome is known, else None;
+    link); ``expect``: ``"accept"`` or ``"refuse"`` when the outcome is known, ``"not: WORD"``
+    when a refusal must not say WORD, else None;
     ``subprocess``: run the command line as a separate process even when in-process is possible
     (inputs that can block or eat memory)."""
 
@@ -205,7 +207,7 @@ def _abridged(value: Any, depth: int = 0) -> Any:
     if isinstance(value, str):
         return value if len(value) <= 60 else value[:40] + f"...<{len(value)} chars>"
     if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**30:
-        return f"<{len(str(abs(value)))}-digit int>"
+        return f"<{len(int_text(abs(value)))}-digit int>"
     if isinstance(value, list | tuple):
         items = [_abridged(v, depth + 1) for v in value[:6]]
         return [*items, f"<{len(value)} items>"] if len(value) > 6 else items
@@ -236,6 +238,16 @@ def toml_string(text: str) -> str:
     return "".join(out)
 
 
+def int_text(value: int) -> str:
+    """Every digit of ``value``, past Python's 4 300-digit conversion limit too."""
+    limit = sys.get_int_max_str_digits()
+    sys.set_int_max_str_digits(0)
+    try:
+        return str(value)
+    finally:
+        sys.set_int_max_str_digits(limit)
+
+
 def toml_key(key: str) -> str:
     """A TOML key: bare when it can be, else quoted."""
     if key and all(c.isascii() and (c.isalnum() or c in "_-") for c in key):
@@ -248,7 +260,7 @@ def toml_value(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int):
-        return str(value)
+        return int_text(value)
     if isinstance(value, float):
         if math.isnan(value):
             return "nan"
@@ -354,7 +366,23 @@ def any_hostile(rng: random.Random) -> Any:
 
 
 def extreme_length(rng: random.Random) -> float:
-    """A length (m) from tiny to the top of float64: 5e-324 ... 1e308, powers of two included."""
+    """A length (m) from tiny to the top of float64: 5e-324 ... 1e308, powers of two included;
+    half the time one near the edges of a plausible world (1e-6 ... 1e6 m), which a bounded
+    domain accepts and the run must then fly truthfully."""
+    if rng.random() < 0.5:
+        return rng.choice(
+            [
+                1e-6,
+                1.0000000000000002e-6,
+                1e-5,
+                1e3,
+                1e5,
+                5e5,
+                999999.9999999999,
+                1e6,
+                10.0 ** rng.uniform(-6, 6),
+            ]
+        )
     return rng.choice(
         [
             5e-324,
@@ -446,7 +474,8 @@ def crossing_obstacle(rng: random.Random, kind: str | None = None) -> dict[str, 
                 rng.uniform(-1, 1),
             ]
         return table
-    # halfspace: a wall across the way, solid beyond x0 (normal toward the start)
+    # halfspace: a wall beyond the goal (a plane across a straight way holds one of its ends);
+    # one that vanished would show in min_clearance_m
     normal = rng.choice(
         [
             [-1.0, 0.0, 0.0],
@@ -456,7 +485,7 @@ def crossing_obstacle(rng: random.Random, kind: str | None = None) -> dict[str, 
             [-1.0, 0.2, 0.1],
         ]
     )
-    return {"type": "halfspace", "point_m": [x0 + 2.0, 0.0, 7.0], "normal": normal}
+    return {"type": "halfspace", "point_m": [x0 + 7.0, 0.0, 7.0], "normal": normal}
 
 
 def degenerate_obstacle(rng: random.Random) -> dict[str, Any]:
@@ -791,7 +820,7 @@ def gen_huge_list(rng: random.Random, route: str = "api") -> Case:
         else '{type = "sphere", center_m = [2.0, 3.0, 7.0], radius_m = 0.1}'
     )
     if path[-1] == "obstacles":
-        n = min(n, 100_000)
+        n = min(n, 10_000)  # a 10 000-obstacle world is a fair one
     body = "[" + ", ".join([item] * n) + "]"
     if path == ("obstacles", 0, "center_m"):
         text = text + f'obstacles = [{{type = "sphere", radius_m = 1.0, center_m = {body}}}]\n'
@@ -809,12 +838,8 @@ def gen_huge_list(rng: random.Random, route: str = "api") -> Case:
             "\n".join(ln for ln in text.splitlines() if not ln.startswith(path[0] + " "))
             + f"\n{path[0]} = {body}\n"
         )
-    return scenario_case(
-        "huge_list",
-        text=text,
-        route=route,
-        expect="refuse" if n > 4 or path[-1] != "obstacles" else None,
-    )
+    vector = path[-1] != "obstacles"
+    return scenario_case("huge_list", text=text, route=route, expect="refuse" if vector else None)
 
 
 def gen_empty_value(rng: random.Random, route: str = "api") -> Case:

@@ -116,7 +116,9 @@ def signed_distance(obs: dict[str, Any], point: Sequence[float]) -> tuple[Decima
             return None
         w = _sub(p, _vec(centre))
         ratio = APPROX.divide(_dot(w, u), _dot(u, u))
-        perp = [CONTEXT.subtract(wi, CONTEXT.multiply(ratio, ui)) for wi, ui in zip(w, u, strict=True)]
+        perp = [
+            CONTEXT.subtract(wi, CONTEXT.multiply(ratio, ui)) for wi, ui in zip(w, u, strict=True)
+        ]
         radial = _norm(perp)
         along = CONTEXT.multiply(ratio, size)
         dr = CONTEXT.subtract(radial, D(obs["radius_m"]))

@@ -16,7 +16,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 API_CLASSES = [c for c in hostile.GENERATORS if c not in hostile.CLI_ONLY]
-SLOW_CLASSES = {"huge_list", "integrity", "obstacle_extreme", "generator"}
+SLOW_CLASSES = {"integrity", "obstacle_extreme", "generator"}
+HEAVY_CLASSES = {"huge_list"}
+"""Seconds per case (a million-element list to parse): two examples in CI."""
 
 
 def check(worker: drivers.Worker, case: hostile.Case) -> None:
@@ -29,7 +31,7 @@ def check(worker: drivers.Worker, case: hostile.Case) -> None:
     assert "unexpected" not in found, f"{found['unexpected']}\ncase: {case.short()}"
 
 
-@pytest.mark.parametrize("cls", [c for c in API_CLASSES if c not in SLOW_CLASSES])
+@pytest.mark.parametrize("cls", [c for c in API_CLASSES if c not in SLOW_CLASSES | HEAVY_CLASSES])
 @fuzz_settings()
 @given(rng=st.randoms(use_true_random=False))
 def test_api_refuses_cleanly_or_accepts(worker, cls, rng):
@@ -40,6 +42,13 @@ def test_api_refuses_cleanly_or_accepts(worker, cls, rng):
 @fuzz_settings(scale=1.5)
 @given(rng=st.randoms(use_true_random=False))
 def test_api_flies_hostile_worlds_truthfully(worker, cls, rng):
+    check(worker, hostile.make_case(rng, cls, "api"))
+
+
+@pytest.mark.parametrize("cls", sorted(HEAVY_CLASSES))
+@fuzz_settings(scale=0.4)
+@given(rng=st.randoms(use_true_random=False))
+def test_api_refuses_huge_values_quickly(worker, cls, rng):
     check(worker, hostile.make_case(rng, cls, "api"))
 
 
