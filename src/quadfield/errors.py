@@ -39,7 +39,7 @@ def clamp(text: str, limit: int) -> str:
     """``text`` cut to at most ``limit`` characters, an ellipsis marking the cut."""
     if len(text) <= limit:
         return text
-    return text[: max(0, limit - 1)] + ELLIPSIS
+    return text[: max(0, limit - len(ELLIPSIS))] + ELLIPSIS
 
 
 def _one_line(text: str, limit: int) -> str:
@@ -134,7 +134,7 @@ def check_nesting(value: Any, where: str, key: str | None = None, limit: int = M
             continue
         if depth + 1 > limit:
             raise InputError(where, key, f"nested deeper than {limit} levels")
-        stack.extend((child, depth + 1) for child in children)
+        stack.extend((c, depth + 1) for c in children if isinstance(c, dict | list | tuple))
 
 
 def _file_kind(mode: int) -> str:
