@@ -254,7 +254,7 @@ def test_leftover_temporaries_finds_the_files_save_writes(sim1_pair, tmp_path):
 
 def test_a_save_that_cannot_rename_leaves_no_temporary_file(sim1_pair, tmp_path):
     (tmp_path / "xy.png").mkdir()  # a folder where the figure must go
-    with pytest.raises(OSError):
+    with pytest.raises((OSError, quadfield.InputError)):
         figures.save(figures.plot_xy(sim1_pair), tmp_path / "xy.png")
     assert [p.name for p in tmp_path.iterdir()] == ["xy.png"]
     assert (tmp_path / "xy.png").is_dir()
@@ -291,8 +291,12 @@ def test_every_obstacle_is_drawn_on_its_surface(shapes):
         if np.all(np.abs(extent) < 0.5 * FAR_M):  # bounded: wholly inside the view
             assert np.all(points >= low - 1e-9) and np.all(points <= high + 1e-9)
     fig = drawn(view3d.plot_3d(shapes))
-    gids = {c.get_gid() for c in fig.axes[0].collections}
-    assert gids >= {f"obstacle {n}" for n in range(len(kinds))}
+    (obstacles,) = [c for c in fig.axes[0].collections if c.get_gid() == "obstacles"]
+    faces = sum(
+        len(view3d._faces(view3d.obstacle_surfaces(int(k), row, low, high)))
+        for k, row in zip(kinds, data, strict=True)
+    )
+    assert len(obstacles.get_paths()) == faces  # every face of every obstacle, in one collection
 
 
 def test_the_view_box_holds_the_path_obstacles_and_the_floor(shapes):

@@ -7,6 +7,12 @@ the main process imports the compiler, loads the scenario and simulates. Given t
 worker forks once more (the copy shares everything already imported) and the two draw
 alternate figures side by side while the main process writes the CSV and JSON. Anywhere else,
 or if a worker is lost, the figures are drawn in the main process: the files are the same.
+
+Worker and drawer live only as long as the process that forked them (``tie_to_parent``): on
+Linux the kernel kills each of them the moment its parent ends (``PR_SET_PDEATHSIG``), however
+it ends (SIGKILL included); everywhere, each also checks every ``POLL_S`` that its parent is
+still the one that forked it, and ``figures.save`` checks once more before it renames a
+figure into place, so a run that has ended never gets a figure written after it.
 """
 
 from __future__ import annotations
@@ -31,6 +37,65 @@ class FigureError(RuntimeError):
     """Drawing a run's figures failed; the message says which error, in one line."""
 
 
+class ParentGone(BaseException):
+    """The process a worker or drawer draws for has ended: stop, write nothing more. (Not an
+    ``Exception``: no error handler on the way may report it as a drawing failure.)"""
+
+
+PR_SET_PDEATHSIG = 1
+"""Linux ``prctl`` option: the signal a process gets when its parent ends."""
+POLL_S = 0.05
+"""How often (s) a worker or drawer checks that its parent is still there."""
+_parent_pid: int | None = None
+"""The process this one draws for, once ``tie_to_parent`` ran (None in the main process)."""
+
+
+def _kill_with_parent() -> bool:
+    """Ask the kernel to SIGKILL this process when its parent ends; whether it could (Linux
+    only, through libc's ``prctl``)."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        return int(libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)) == 0
+    except (OSError, AttributeError, TypeError):
+        return False
+
+
+def parent_gone() -> bool:
+    """Whether this is a worker or drawer whose parent has ended (it was re-parented)."""
+    return _parent_pid is not None and os.getppid() != _parent_pid
+
+
+def check_parent() -> None:
+    """Raise ``ParentGone`` in a worker or drawer whose parent has ended; else nothing."""
+    if parent_gone():
+        raise ParentGone
+
+
+def _on_poll(signum: int, frame: Any) -> None:
+    if parent_gone():
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        raise ParentGone
+
+
+def tie_to_parent(parent_pid: int) -> None:
+    """Make this freshly forked process end with ``parent_pid``, the process that forked it:
+    the kernel's death signal where there is one, a check right after (the parent may have
+    ended between the fork and the request), then a check every ``POLL_S`` (``SIGALRM``)
+    that raises ``ParentGone`` once the parent has gone."""
+    global _parent_pid
+    _parent_pid = parent_pid
+    _kill_with_parent()
+    if os.getppid() != parent_pid:  # gone before the request took hold
+        os._exit(1)
+    if hasattr(signal, "setitimer"):
+        signal.signal(signal.SIGALRM, _on_poll)
+        signal.setitimer(signal.ITIMER_REAL, POLL_S, POLL_S)
+
+
 def _draw_in_a_fork(
     result: Result, out: Path, indices: list[int], view_3d: bool = False
 ) -> tuple[int, int] | None:
@@ -39,6 +104,7 @@ def _draw_in_a_fork(
     from quadfield.viz.figures import draw_run_figures
 
     read_end, write_end = os.pipe()
+    worker = os.getpid()
     try:
         pid = os.fork()
     except OSError:
@@ -47,6 +113,7 @@ def _draw_in_a_fork(
         return None
     if pid == 0:  # the second drawer: its figures, answer as JSON, leave without cleanup
         try:
+            tie_to_parent(worker)
             os.close(read_end)
             answer: dict[str, Any]
             try:
@@ -114,10 +181,19 @@ def _leave(signum: int, frame: Any) -> None:
     raise SystemExit(1)  # so that the worker's clean-up (stopping its drawer) runs
 
 
-def _serve(conn: Connection, other_end: Connection) -> None:
-    """Worker: import the figures, wait for one (result, folder, view_3d), draw with a second
-    drawer forked for about half of the drawing, answer with the paths in ``run_figures``
-    order."""
+def _serve(conn: Connection, other_end: Connection, parent_pid: int) -> None:
+    """Worker: tied to ``parent_pid`` (the main process, see ``tie_to_parent``), import the
+    figures, wait for one (result, folder, view_3d), draw with a second drawer forked for
+    about half of the drawing, answer with the paths in ``run_figures`` order. Leaves at once,
+    writing nothing more, when the main process has gone."""
+    try:
+        tie_to_parent(parent_pid)
+        _work(conn, other_end)
+    except ParentGone:
+        os._exit(1)  # nobody to answer, nothing to clean up for
+
+
+def _work(conn: Connection, other_end: Connection) -> None:
     other_end.close()  # the main process's end: when it goes, ``recv`` sees the end of file
     signal.signal(signal.SIGTERM, _leave)
     from quadfield.viz.figures import draw_run_figures, run_figures, share_figures
@@ -174,7 +250,7 @@ class FigureWorker:
         try:
             ctx = mp.get_context("fork")
             parent, child = ctx.Pipe()
-            self._proc = ctx.Process(target=_serve, args=(child, parent), daemon=True)
+            self._proc = ctx.Process(target=_serve, args=(child, parent, os.getpid()), daemon=True)
             self._proc.start()
             child.close()
             self._conn = parent

@@ -30,6 +30,7 @@ from quadfield.world.kinds import (
     HALFSPACE,
     HALFSPACE_NORMAL,
     HALFSPACE_POINT,
+    ROW,
     SPHERE,
     SPHERE_CENTER,
     SPHERE_RADIUS,
@@ -42,25 +43,67 @@ N_DIRECTIONS = 256
 """Directions at which an outline is traced (vertices of a round outline)."""
 
 
-def _perpendicular_pair(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = np.cross(axis, helper)
-    e1 /= np.linalg.norm(e1)
-    return e1, np.cross(axis, e1)
+def _perpendicular_pairs(axes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors (m, 3) each perpendicular to each of ``axes`` (m, 3) (unit) and to
+    each other."""
+    helper = np.where((np.abs(axes[:, 0]) < 0.9)[:, None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    e1 = np.cross(axes, helper)
+    e1 /= np.linalg.norm(e1, axis=1)[:, None]
+    return e1, np.cross(axes, e1)
 
 
 def vector_at(row: np.ndarray, offset: int) -> np.ndarray:
     """The (3,) vector field of an obstacle ``row`` that starts at column ``offset`` (one of
     the ``quadfield.world.kinds`` offsets, row layouts of design §9.1; m for points, unit for
-    directions)."""
-    return row[offset : offset + 3]
+    directions). Given rows (m, 16), the (m, 3) fields of every row."""
+    return row[..., offset : offset + 3]
 
 
-def _halfspace_corners(row: np.ndarray) -> np.ndarray:
-    point, normal = vector_at(row, HALFSPACE_POINT), vector_at(row, HALFSPACE_NORMAL)
-    e1, e2 = _perpendicular_pair(normal)
-    corners = [point + FAR_M * (a * e1 + b * e2) for a in (-1, 1) for b in (-1, 1)]
-    return np.array(corners + [c - FAR_M * normal for c in corners])
+def _halfspace_corners(rows: np.ndarray) -> np.ndarray:
+    """(m, 8, 3) corners (m) of the box of side 2 ``FAR_M`` behind each half-space's plane."""
+    point, normal = vector_at(rows, HALFSPACE_POINT), vector_at(rows, HALFSPACE_NORMAL)
+    e1, e2 = _perpendicular_pairs(normal)
+    front = [point + FAR_M * (a * e1 + b * e2) for a in (-1, 1) for b in (-1, 1)]
+    return np.stack(front + [c - FAR_M * normal for c in front], axis=1)
+
+
+def support_points_of(kind: int, rows: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """(m, k, 3) the points (m) of each of ``m`` obstacles of one ``kind`` (``rows`` (m, 16))
+    farthest along each of ``directions`` (k, 3) (unit); vectorized ``support_points``."""
+    rows = np.asarray(rows, dtype=float).reshape(-1, ROW)
+    e = np.asarray(directions, dtype=float).reshape(-1, 3)
+    m = len(rows)
+    with np.errstate(all="ignore"):  # huge shapes give inf, never a warning
+        if kind == SPHERE:
+            centre, radius = vector_at(rows, SPHERE_CENTER), rows[:, SPHERE_RADIUS]
+            return centre[:, None, :] + radius[:, None, None] * e[None, :, :]
+        if kind == CAPSULE:
+            a, b = vector_at(rows, CAPSULE_A), vector_at(rows, CAPSULE_B)
+            towards_b = ((b - a) @ e.T > 0.0)[:, :, None]  # (m, k, 1)
+            end = np.where(towards_b, b[:, None, :], a[:, None, :])
+            return end + rows[:, CAPSULE_RADIUS, None, None] * e[None, :, :]
+        if kind == CYLINDER:
+            centre, axis = vector_at(rows, CYLINDER_CENTER), vector_at(rows, CYLINDER_AXIS)
+            radius = rows[:, CYLINDER_RADIUS]
+            half = np.minimum(rows[:, CYLINDER_HALF_LENGTH], FAR_M)
+            along = axis @ e.T  # (m, k)
+            radial = e[None, :, :] - along[:, :, None] * axis[:, None, :]
+            norm = np.linalg.norm(radial, axis=2)
+            safe = np.where(norm > 1e-12, norm, 1.0)[:, :, None]
+            rim = np.where((norm > 1e-12)[:, :, None], radial / safe, 0.0)
+            ends = np.sign(along)[:, :, None] * (half[:, None, None] * axis[:, None, :])
+            return centre[:, None, :] + ends + radius[:, None, None] * rim
+        if kind == BOX:
+            centre, half = vector_at(rows, BOX_CENTER), vector_at(rows, BOX_HALF)
+            R = rows[:, BOX_ROTATION : BOX_ROTATION + 9].reshape(m, 3, 3)
+            # box-frame signs of each direction: e @ R, (m, k, 3)
+            signs = np.where(np.einsum("kj,mji->mki", e, R) >= 0.0, 1.0, -1.0)
+            return centre[:, None, :] + np.einsum("mki,mji->mkj", signs * half[:, None, :], R)
+        if kind == HALFSPACE:
+            corners = _halfspace_corners(rows)  # (m, 8, 3)
+            best = np.argmax(np.einsum("kj,mcj->mkc", e, corners), axis=2)  # (m, k)
+            return np.take_along_axis(corners, best[:, :, None], axis=1)
+    raise ValueError(f"unknown obstacle kind {kind}")
 
 
 def support_points(kind: int, row: np.ndarray, directions: np.ndarray) -> np.ndarray:
@@ -68,49 +111,65 @@ def support_points(kind: int, row: np.ndarray, directions: np.ndarray) -> np.nda
 
     Exact for every shape; infinite cylinders are cut at ``FAR_M`` along their axis and a
     half-space is the box of side 2 ``FAR_M`` behind its plane."""
-    e = directions
-    if kind == SPHERE:
-        return vector_at(row, SPHERE_CENTER) + row[SPHERE_RADIUS] * e
-    if kind == CAPSULE:
-        a, b = vector_at(row, CAPSULE_A), vector_at(row, CAPSULE_B)
-        end = np.where((e @ (b - a) > 0.0)[:, None], b, a)
-        return end + row[CAPSULE_RADIUS] * e
-    if kind == CYLINDER:
-        centre, axis = vector_at(row, CYLINDER_CENTER), vector_at(row, CYLINDER_AXIS)
-        radius = row[CYLINDER_RADIUS]
-        half = min(row[CYLINDER_HALF_LENGTH], FAR_M)
-        along = e @ axis
-        radial = e - along[:, None] * axis
-        norm = np.linalg.norm(radial, axis=1)
-        safe = np.where(norm > 1e-12, norm, 1.0)[:, None]
-        rim = np.where((norm > 1e-12)[:, None], radial / safe, 0.0)
-        return centre + np.sign(along)[:, None] * half * axis + radius * rim
-    if kind == BOX:
-        centre, half = vector_at(row, BOX_CENTER), vector_at(row, BOX_HALF)
-        R = row[BOX_ROTATION : BOX_ROTATION + 9].reshape(3, 3)
-        signs = np.where(e @ R >= 0.0, 1.0, -1.0)  # box-frame signs of each direction
-        return centre + (signs * half) @ R.T
-    if kind == HALFSPACE:
-        corners = _halfspace_corners(row)
-        return corners[np.argmax(e @ corners.T, axis=1)]
-    raise ValueError(f"unknown obstacle kind {kind}")
+    return support_points_of(kind, np.asarray(row, dtype=float)[None, :], directions)[0]
+
+
+def plane_directions(plane: str, n: int = N_DIRECTIONS) -> tuple[np.ndarray, np.ndarray]:
+    """The ``n`` in-plane directions an outline is traced at: (e (n, 3) in the world, u (n, 2)
+    in ``plane``'s coordinates), counter-clockwise from the plane's first axis (unit). Every
+    ``N_DIRECTIONS // n``-th of the full set, so a coarser outline's vertices are among the
+    full outline's."""
+    i, j = PLANES[plane]
+    theta = np.linspace(0.0, 2.0 * math.pi, N_DIRECTIONS, endpoint=False)[:: N_DIRECTIONS // n]
+    u = np.stack([np.cos(theta), np.sin(theta)], -1)
+    e = np.zeros((len(theta), 3))
+    e[:, i], e[:, j] = u[:, 0], u[:, 1]
+    return e, u
+
+
+def flat_outlines(
+    kinds: np.ndarray, data: np.ndarray, plane: str, n: int = N_DIRECTIONS
+) -> np.ndarray:
+    """(m, n, 2) every obstacle's support points (m) at the ``n`` directions of
+    ``plane_directions``, projected into ``plane``: the vertices of its outline (repeated
+    where a corner holds several directions). ``kinds`` (m,), ``data`` (m, 16)."""
+    kinds = np.asarray(kinds).reshape(-1)
+    data = np.asarray(data, dtype=float).reshape(-1, ROW)
+    e, _ = plane_directions(plane, n)
+    flat = np.empty((len(kinds), len(e), 2))
+    for kind in np.unique(kinds):
+        of_kind = kinds == kind
+        flat[of_kind] = support_points_of(int(kind), data[of_kind], e)[:, :, list(PLANES[plane])]
+    return flat
+
+
+def bounded_axes(polygons: np.ndarray) -> np.ndarray:
+    """(m, 2) whether each of the outlines ``polygons`` (m, h, 2) (m) is finite and spans less
+    than ``FAR_M / 2`` along each axis of its plane: a shape cut at ``FAR_M`` (infinite) or
+    bigger than that must not set a view's limits along that axis."""
+    with np.errstate(invalid="ignore"):
+        span = polygons.max(axis=1) - polygons.min(axis=1)
+        return np.all(np.isfinite(polygons), axis=1) & (span < 0.5 * FAR_M)
+
+
+def dedupe(polygon: np.ndarray) -> np.ndarray:
+    """``polygon`` (h, 2) (m) without the vertices that repeat their predecessor (a corner that
+    holds several directions); one vertex when all of them coincide."""
+    repeated = np.all(np.abs(polygon - np.roll(polygon, 1, axis=0)) <= 1e-12, axis=1)
+    if repeated.all():  # a single point
+        return polygon[:1]
+    return polygon[~repeated]
 
 
 def outline(
     kind: int, row: np.ndarray, plane: str, inflate_m: float = 0.0
 ) -> tuple[np.ndarray, bool]:
     """The obstacle's outline in ``plane`` grown by ``inflate_m`` (m): an (h, 2) convex polygon
-    (m), counter-clockwise, and whether it is bounded (an infinite shape's outline should not
-    set the view's limits)."""
-    i, j = PLANES[plane]
-    theta = np.linspace(0.0, 2.0 * math.pi, N_DIRECTIONS, endpoint=False)
-    u = np.stack([np.cos(theta), np.sin(theta)], -1)
-    e = np.zeros((N_DIRECTIONS, 3))
-    e[:, i], e[:, j] = u[:, 0], u[:, 1]
-    flat = support_points(kind, row, e)[:, [i, j]]
-    bounded = bool(np.all(np.abs(flat) < 0.5 * FAR_M))
-    polygon = flat + inflate_m * u
-    repeated = np.all(np.abs(polygon - np.roll(polygon, 1, axis=0)) <= 1e-12, axis=1)
-    if repeated.all():  # a single point
-        return polygon[:1], bounded
-    return polygon[~repeated], bounded
+    (m), counter-clockwise, and whether it is bounded (``bounded_axes`` on both axes: an
+    infinite shape's outline should not set the view's limits)."""
+    flat = flat_outlines(np.array([kind]), np.asarray(row, dtype=float)[None, :], plane)[0]
+    _, u = plane_directions(plane)
+    with np.errstate(all="ignore"):
+        polygon = flat + inflate_m * u
+    bounded = bool(bounded_axes(flat[None])[0].all())
+    return dedupe(polygon), bounded

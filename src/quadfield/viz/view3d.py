@@ -1,7 +1,7 @@
 """A 3D view of paths and obstacles (matplotlib's mplot3d, Agg).
 
-Plane views project obstacles; this one shows them where they are. Each obstacle is drawn as
-its own surface, translucent: spheres and capsules as grids, cylinders as their side (with caps
+Plane views project obstacles; this one shows them where they are, as one collection of
+translucent faces: spheres and capsules as grids, cylinders as their side (with caps
 when finite), boxes as their six faces, half-spaces as their boundary plane. The view is a box
 that holds the paths, start, goal and every bounded obstacle; infinite cylinders and half-space
 planes are cut at its faces (said in the title). When a path's extent dwarfs the obstacle
@@ -9,7 +9,8 @@ region (``figures.ZOOM_RATIO``), the box holds the obstacles, start and goal onl
 is cut where it leaves it (said in the title too).
 
 Surfaces are coarse on purpose (``AROUND`` facets around a round shape): the view must stay
-cheap enough to draw beside the run's other figures.
+cheap enough to draw beside the run's other figures. Past ``MAX_3D_FACES`` faces, only the
+obstacles nearest the path are drawn, and the title says how many of how many.
 """
 
 from __future__ import annotations
@@ -25,15 +26,29 @@ from matplotlib.patches import Patch
 from matplotlib.ticker import MaxNLocator
 
 from quadfield.sim.result import Result
+from quadfield.viz.checks import (
+    check_array,
+    check_axes,
+    check_kind,
+    check_results,
+    check_styles,
+    check_title,
+    plain_text,
+    plain_text_context,
+    shown,
+)
 from quadfield.viz.figures import (
+    MIN_REGION_M,
     ZOOM_RATIO,
-    _as_list,
+    _drawable,
     _label,
-    _style,
+    _line_style,
+    _title,
     new_figure,
     world_of,
 )
-from quadfield.viz.outlines import FAR_M, support_points, vector_at
+from quadfield.viz.outlines import FAR_M, support_points_of, vector_at
+from quadfield.viz.outlines import support_points as support_points  # re-exported
 from quadfield.world.kinds import (
     BOX,
     BOX_CENTER,
@@ -51,6 +66,7 @@ from quadfield.world.kinds import (
     HALFSPACE,
     HALFSPACE_NORMAL,
     HALFSPACE_POINT,
+    ROW,
     SPHERE,
     SPHERE_CENTER,
     SPHERE_RADIUS,
@@ -154,6 +170,17 @@ def obstacle_surfaces(
     ``quadfield.world.shapes``) in the view box [low (3,), high (3,)] (m): every vertex lies
     on the obstacle's surface. Infinite cylinders and half-spaces are cut at the box; an
     obstacle wholly outside it gives no piece."""
+    where = "obstacle_surfaces"
+    kind = check_kind(where, kind)
+    row = check_array(where, "row", row, (ROW,))
+    low = check_array(where, "low", low, (3,))
+    high = check_array(where, "high", high, (3,))
+    return _obstacle_surfaces(kind, row, low, high)
+
+
+def _obstacle_surfaces(
+    kind: int, row: np.ndarray, low: np.ndarray, high: np.ndarray
+) -> list[Surface]:
     if kind == SPHERE:
         centre, radius = vector_at(row, SPHERE_CENTER), row[SPHERE_RADIUS]
         u = np.linspace(0.0, 2.0 * math.pi, AROUND + 1)
@@ -214,34 +241,52 @@ def view_box(
     ``MIN_SIDE_FRACTION`` of the longest; a half-space plane normal to an axis is taken in
     when it lies within one box size. ``cut``: the paths dwarf the obstacle region
     (``ZOOM_RATIO``), so the box leaves them out and cuts them."""
-    res = _as_list(results)
-    scenario = res[0].scenario
+    res = check_results("view_box", results)
     kinds, data = world_of(res[0])
+    return _view_box(res, kinds, data)
+
+
+def _extents(kinds: np.ndarray, data: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(low (m, 3), high (m, 3)) every obstacle's exact extent along x, y, z (m)."""
+    directions = np.concatenate([_AXES, -_AXES])
+    low, high = np.empty((len(kinds), 3)), np.empty((len(kinds), 3))
+    for kind in np.unique(kinds):
+        of_kind = kinds == kind
+        extent = support_points_of(int(kind), data[of_kind], directions)  # (m, 6, 3)
+        high[of_kind] = extent[:, [0, 1, 2], [0, 1, 2]]
+        low[of_kind] = extent[:, [3, 4, 5], [0, 1, 2]]
+    return low, high
+
+
+def _view_box(
+    res: list[Result], kinds: np.ndarray, data: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    scenario = res[0].scenario
     r = scenario.navigation.radius_m
     ends = np.array([scenario.start.position_m, scenario.goal.position_m], dtype=float)
     low, high = ends.min(axis=0) - r, ends.max(axis=0) + r
-    directions = np.concatenate([_AXES, -_AXES])
-    for kind, row in zip(kinds, data, strict=True):
-        extent = support_points(kind, row, directions)
-        for k in range(3):
-            top, bottom = extent[k, k], extent[k + 3, k]
-            if abs(top) < 0.5 * FAR_M and abs(bottom) < 0.5 * FAR_M:
-                low[k], high[k] = min(low[k], bottom), max(high[k], top)
-    paths = np.concatenate([x.position_m for x in res])
+    ob_low, ob_high = _extents(kinds, data)
+    with np.errstate(invalid="ignore"):
+        bounded = np.isfinite(ob_low) & np.isfinite(ob_high) & (ob_high - ob_low < 0.5 * FAR_M)
+    for k in range(3):
+        if bounded[:, k].any():
+            low[k] = min(low[k], float(ob_low[bounded[:, k], k].min()))
+            high[k] = max(high[k], float(ob_high[bounded[:, k], k].max()))
+    paths = _drawable(np.concatenate([x.position_m for x in res]))
     paths = paths[np.all(np.isfinite(paths), axis=1)]
-    whole = np.maximum(high, paths.max(axis=0)) - np.minimum(low, paths.min(axis=0))
-    cut = bool(whole.max() > ZOOM_RATIO * (high - low).max())
-    if not cut:
-        low, high = np.minimum(low, paths.min(axis=0)), np.maximum(high, paths.max(axis=0))
+    cut = False
+    if len(paths):
+        whole = np.maximum(high, paths.max(axis=0)) - np.minimum(low, paths.min(axis=0))
+        cut = bool(whole.max() > ZOOM_RATIO * (high - low).max())
+        if not cut:
+            low, high = np.minimum(low, paths.min(axis=0)), np.maximum(high, paths.max(axis=0))
     size = float((high - low).max())
-    for kind, row in zip(kinds, data, strict=True):
-        if kind != HALFSPACE:
-            continue
+    for row in data[kinds == HALFSPACE]:
         normal, point = vector_at(row, HALFSPACE_NORMAL), vector_at(row, HALFSPACE_POINT)
         k = int(np.argmax(np.abs(normal)))
         if abs(abs(normal[k]) - 1.0) < 1e-9 and low[k] - size <= point[k] <= high[k] + size:
             low[k], high[k] = min(low[k], point[k]), max(high[k], point[k])
-    size = float((high - low).max())
+    size = max(float((high - low).max()), MIN_REGION_M)
     pad = 0.05 * size
     low, high = low - pad, high + pad
     short = (high - low) < MIN_SIDE_FRACTION * (size + 2 * pad)
@@ -256,25 +301,101 @@ def _inside(points: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray
     return np.all((points >= low) & (points <= high), axis=1)
 
 
+MAX_3D_FACES = 150_000
+"""Most obstacle faces one 3D view draws (a sphere has 288, a box 6): past it, only the
+obstacles nearest the path are drawn, as many as fit, and the title says how many of how
+many. Matplotlib sorts and draws the faces of a 3D view; 150 000 take about 2 s."""
+
+
+def _faces(pieces: list[Surface]) -> list[np.ndarray]:
+    """The faces (k, 3) (m) of an obstacle's pieces: a grid's quads, the polygons as they are."""
+    faces: list[np.ndarray] = []
+    for piece in pieces:
+        if piece.grid is not None:
+            P = np.stack(piece.grid, axis=-1)  # (a, b, 3)
+            quads = np.stack([P[:-1, :-1], P[:-1, 1:], P[1:, 1:], P[1:, :-1]], axis=2)
+            faces += list(quads.reshape(-1, 4, 3))
+        else:
+            assert piece.polygons is not None
+            faces += list(piece.polygons)
+    return faces
+
+
+def _nearest_first(
+    results: Sequence[Result],
+    kinds: np.ndarray,
+    data: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+) -> np.ndarray:
+    """Indices of the obstacles in the order they are drawn: nearest the paths first (the
+    distance (m) from a sample of path points to each obstacle's box along x, y, z, cut to
+    the view box [low, high])."""
+    paths = _drawable(np.concatenate([r.position_m for r in results]))
+    paths = paths[np.all(np.isfinite(paths), axis=1)]
+    if not len(paths):
+        paths = np.array([results[0].scenario.start.position_m], dtype=float)
+    paths = paths[:: max(1, len(paths) // 400)]
+    ob_low, ob_high = _extents(kinds, data)
+    ob_low, ob_high = np.clip(ob_low, low, high), np.clip(ob_high, low, high)
+    nearest = np.full(len(kinds), np.inf)
+    for chunk in range(0, len(kinds), 2048):
+        lo, hi = ob_low[chunk : chunk + 2048, None, :], ob_high[chunk : chunk + 2048, None, :]
+        gap = np.maximum(np.maximum(lo - paths[None], paths[None] - hi), 0.0)
+        nearest[chunk : chunk + 2048] = np.sqrt(np.nanmin((gap**2).sum(axis=2), axis=1))
+    return np.argsort(np.nan_to_num(nearest, nan=np.inf), kind="stable")
+
+
 def draw_obstacles_3d(ax: Any, results: Sequence[Result], low: np.ndarray, high: np.ndarray) -> int:
-    """Draw every obstacle of ``results[0]`` in the 3D axes ``ax`` within the box [low, high]
-    (m); each artist carries the gid ``"obstacle <n>"`` (n its index in the world). Returns
-    how many obstacles were drawn (those that reach into the box)."""
+    """Draw the obstacles of ``results[0]`` in the 3D axes ``ax`` within the box [low, high]
+    (m), as one collection of faces whose gid is ``"obstacles"``; at most ``MAX_3D_FACES``
+    faces, the obstacles nearest the path first. Returns how many obstacles were drawn
+    (those that reach into the box, within the budget)."""
+    where = "draw_obstacles_3d"
+    check_axes(where, ax, three_d=True)
+    res = check_results(where, results)
+    low = check_array(where, "low", low, (3,))
+    high = check_array(where, "high", high, (3,))
+    kinds, data = world_of(res[0])
+    drawn, _ = _draw_obstacles_3d(ax, res, kinds, data, low, high)
+    return drawn
+
+
+def _draw_obstacles_3d(
+    ax: Any,
+    res: Sequence[Result],
+    kinds: np.ndarray,
+    data: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+) -> tuple[int, int]:
+    """(drawn, reaching): how many obstacles were drawn, and how many reach into the box."""
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    kinds, data = world_of(results[0])
-    drawn = 0
-    for n, (kind, row) in enumerate(zip(kinds, data, strict=True)):
-        pieces = obstacle_surfaces(int(kind), row, low, high)
-        for piece in pieces:
-            if piece.grid is not None:
-                artist = ax.plot_surface(*piece.grid, shade=False, **OBSTACLE_STYLE)
-            else:
-                artist = Poly3DCollection(piece.polygons, **OBSTACLE_STYLE)
-                ax.add_collection3d(artist)
-            artist.set_gid(f"obstacle {n}")
-        drawn += bool(pieces)
-    return drawn
+    order = np.arange(len(kinds))
+    if len(kinds) * 288 > MAX_3D_FACES:  # more than the budget may hold: nearest first
+        order = _nearest_first(res, kinds, data, low, high)
+    faces: list[np.ndarray] = []
+    drawn = reaching = 0
+    full = False
+    for n in order:
+        pieces = _obstacle_surfaces(int(kinds[n]), data[n], low, high)
+        if not pieces:
+            continue
+        reaching += 1
+        if full:
+            continue
+        more = [f for f in _faces(pieces) if np.all(np.isfinite(f))]
+        if len(faces) + len(more) > MAX_3D_FACES:
+            full = True
+            continue
+        faces += more
+        drawn += 1
+    if faces:
+        collection = Poly3DCollection(faces, **OBSTACLE_STYLE)
+        collection.set_gid("obstacles")
+        ax.add_collection3d(collection)
+    return drawn, reaching
 
 
 def draw_3d(
@@ -282,21 +403,31 @@ def draw_3d(
 ) -> list[str]:
     """Draw path(s) (m), their shadows on the floor of the view box, obstacles, start and goal
     into the 3D axes ``ax`` at equal scale on x, y and z; returns the notes on what was cut
-    ("infinite shapes cut at the view", "path cut at the obstacle region"), for a title."""
-    res = _as_list(results)
+    ("infinite shapes cut at the view", "path cut at the obstacle region", "nearest N of M
+    obstacles drawn"), for a title. ``styles``: one dict of line properties per result."""
+    where = "draw_3d"
+    check_axes(where, ax, three_d=True)
+    res = check_results(where, results)
+    styles = check_styles(where, styles, len(res))
+    with plain_text_context():
+        return _draw_3d(ax, res, styles)
+
+
+def _draw_3d(ax: Any, res: list[Result], styles: Sequence[dict] | None) -> list[str]:
     scenario = res[0].scenario
-    low, high, cut = view_box(res)
-    draw_obstacles_3d(ax, res, low, high)
+    kinds, data = world_of(res[0])
+    low, high, cut = _view_box(res, kinds, data)
+    drawn, reaching = _draw_obstacles_3d(ax, res, kinds, data, low, high)
     for k, r in enumerate(res):
-        path = np.array(r.position_m, dtype=float)
+        path = _drawable(r.position_m)
         path[~_inside(path, low, high)] = np.nan
         ax.plot(path[:, 0], path[:, 1], np.full(len(path), low[2]), color="0.6", lw=0.8)
-        ax.plot(path[:, 0], path[:, 1], path[:, 2], label=_label(r), lw=1.6, **_style(styles, k))
-    for where, marker, colour, size, label in (
+        ax.plot(path[:, 0], path[:, 1], path[:, 2], **_line_style(styles, k, _label(r), 1.6))
+    for spot, marker, colour, size, label in (
         (scenario.start.position_m, "o", "tab:green", 7, "start"),
         (scenario.goal.position_m, "*", "tab:orange", 12, "goal"),
     ):
-        ax.plot(*([c] for c in where), marker, color=colour, ms=size, label=label)
+        ax.plot(*([c] for c in spot), marker, color=colour, ms=size, label=label)
     ax.set_xlim(low[0], high[0])
     ax.set_ylim(low[1], high[1])
     ax.set_zlim(low[2], high[2])
@@ -305,26 +436,35 @@ def draw_3d(
         axis.set_major_locator(MaxNLocator(5))
     ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]")
     ax.view_init(elev=28.0, azim=-60.0)
-    kinds, data = world_of(res[0])
-    infinite = any(
-        (k == CYLINDER and math.isinf(row[CYLINDER_HALF_LENGTH])) or k == HALFSPACE
-        for k, row in zip(kinds, data, strict=True)
+    infinite = bool(
+        np.any(
+            ((kinds == CYLINDER) & np.isinf(data[:, CYLINDER_HALF_LENGTH])) | (kinds == HALFSPACE)
+        )
     )
-    notes = (
-        ("infinite shapes cut at the view", infinite),
-        ("path cut at the obstacle region", cut),
-    )
-    return [note for note, on in notes if on]
+    notes = [
+        note
+        for note, on in (
+            ("infinite shapes cut at the view", infinite),
+            ("path cut at the obstacle region", cut),
+        )
+        if on
+    ]
+    if drawn < reaching:
+        notes.append(f"nearest {drawn} of {reaching} obstacles drawn")
+    return notes
 
 
 def legend_3d(ax: Any) -> None:
     """The legend of a 3D panel drawn by ``draw_3d`` (paths, start, goal, obstacle), top left."""
-    handles, labels = ax.get_legend_handles_labels()
-    handles.append(Patch(color=OBSTACLE_STYLE["color"], alpha=0.5))
-    labels.append("obstacle")
-    ax.legend(handles, labels, loc="upper left", fontsize=8)
+    check_axes("legend_3d", ax, three_d=True)
+    with plain_text_context():
+        handles, labels = ax.get_legend_handles_labels()
+        handles.append(Patch(color=OBSTACLE_STYLE["color"], alpha=0.5))
+        labels.append("obstacle")
+        ax.legend(handles, labels, loc="upper left", fontsize=8)
 
 
+@plain_text
 def plot_3d(
     results: Result | Sequence[Result],
     *,
@@ -332,13 +472,17 @@ def plot_3d(
     styles: Sequence[dict] | None = None,
 ) -> Figure:
     """Path(s) (m) and obstacles in 3D, start and goal marked, each path's shadow on the floor
-    of the view box; equal scale on x, y and z (see the module docstring for what is cut)."""
-    res = _as_list(results)
+    of the view box; equal scale on x, y and z (see the module docstring for what is cut).
+    ``styles``: one dict of line properties per result."""
+    where = "plot_3d"
+    res = check_results(where, results)
+    title = check_title(where, title)
+    styles = check_styles(where, styles, len(res))
     fig = new_figure(7.2, 5.6)
     ax = fig.add_subplot(projection="3d", computed_zorder=False)
     fig.subplots_adjust(left=0.0, right=0.95, bottom=0.0, top=0.92)
-    notes = draw_3d(ax, res, styles)
+    notes = _draw_3d(ax, res, styles)
     legend_3d(ax)
-    heading = title or f"{res[0].scenario.name}: 3D view"
+    heading = _title(title, f"{shown(res[0].scenario.name)}: 3D view")
     fig.suptitle(heading + (f"\n({'; '.join(notes)})" if notes else ""), fontsize=11)
     return fig
