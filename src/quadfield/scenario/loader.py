@@ -283,8 +283,9 @@ def checked(scenario: Scenario) -> Scenario:
         )
     if scenario.is_checked():
         return scenario
-    raw = scenario.model_dump(mode="python", exclude_none=True)
-    return scenario_from_dict(raw, f"scenario '{scenario.name}'")
+    # a value of the wrong type written past validation is validation's to name: no warning
+    raw = scenario.model_dump(mode="python", exclude_none=True, warnings=False)
+    return scenario_from_dict(raw, f"scenario '{brief(scenario.name, 200)}'")
 
 
 def derive(scenario: Scenario, overrides: dict[str, Any]) -> Scenario:
@@ -343,8 +344,13 @@ def scenario_from_dict(raw: dict[str, Any], where: str) -> Scenario:
 
 
 def scenario_to_toml(scenario: Scenario) -> str:
-    """The full scenario (defaults filled in) as TOML text that ``load_scenario`` accepts."""
-    data = scenario.model_dump(mode="json", exclude_none=True)
+    """The full scenario (defaults filled in) as TOML text that ``load_scenario`` accepts;
+    InputError for anything but a valid Scenario (one changed past validation is validated)."""
+    if not isinstance(scenario, Scenario):
+        raise InputError(
+            "scenario_to_toml", "scenario", f"expected a Scenario, got {type(scenario).__name__}"
+        )
+    data = checked(scenario).model_dump(mode="json", exclude_none=True)
     if not data.get("obstacles"):
         data.pop("obstacles", None)
     return toml_writer.dumps(data)
