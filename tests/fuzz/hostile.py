@@ -365,11 +365,11 @@ def any_hostile(rng: random.Random) -> Any:
 # --- obstacles -----------------------------------------------------------------------------------
 
 
-def extreme_length(rng: random.Random) -> float:
+def extreme_length(rng: random.Random, plausible: float = 0.5) -> float:
     """A length (m) from tiny to the top of float64: 5e-324 ... 1e308, powers of two included;
     half the time one near the edges of a plausible world (1e-6 ... 1e6 m), which a bounded
-    domain accepts and the run must then fly truthfully."""
-    if rng.random() < 0.5:
+    domain accepts and the run must then fly truthfully (with probability ``plausible``)."""
+    if rng.random() < plausible:
         return rng.choice(
             [
                 1e-6,
@@ -406,14 +406,20 @@ def extreme_length(rng: random.Random) -> float:
     )
 
 
-def crossing_obstacle(rng: random.Random, kind: str | None = None) -> dict[str, Any]:
+def crossing_obstacle(
+    rng: random.Random, kind: str | None = None, plausible: float = 0.5
+) -> dict[str, Any]:
     """An obstacle of ``kind`` (random when None) that crosses the base scenario's way
     (x in [0.8, 2.5] m, y = 0, z = 7 m), often of extreme size, with start and goal outside
     when the numbers allow."""
     kind = kind or rng.choice(OBSTACLE_KINDS)
     x0 = rng.uniform(0.8, 2.5)
-    big = extreme_length(rng)
-    small = rng.choice([0.2, 0.5, 1.0, 1e-3, 5e-324])
+    big = extreme_length(rng, plausible)
+    small = rng.choice(
+        [0.2, 0.5, 1.0, 1e-3, 1e-6, 5e-324]
+        if rng.random() > plausible
+        else [0.2, 0.5, 1.0, 1e-3, 1e-6]
+    )
     if kind == "sphere":
         r = rng.choice([small, 0.6, 1.0])
         if rng.random() < 0.4:  # a huge sphere whose surface lies just beside the way
@@ -476,15 +482,9 @@ def crossing_obstacle(rng: random.Random, kind: str | None = None) -> dict[str, 
         return table
     # halfspace: a wall beyond the goal (a plane across a straight way holds one of its ends);
     # one that vanished would show in min_clearance_m
-    normal = rng.choice(
-        [
-            [-1.0, 0.0, 0.0],
-            [-1e-300, 0.0, 0.0],
-            [-5e-324, 0.0, 0.0],
-            [-1e308, 1e308, 0.0],
-            [-1.0, 0.2, 0.1],
-        ]
-    )
+    extreme = [[-1e-300, 0.0, 0.0], [-5e-324, 0.0, 0.0], [-1e308, 1e308, 0.0]]
+    plain = [[-1.0, 0.0, 0.0], [-1e-6, 0.0, 0.0], [-1e6, 1e5, 0.0], [-1.0, 0.2, 0.1]]
+    normal = rng.choice(plain if rng.random() < plausible else extreme)
     return {"type": "halfspace", "point_m": [x0 + 7.0, 0.0, 7.0], "normal": normal}
 
 
@@ -1348,7 +1348,7 @@ def gen_integrity(rng: random.Random, route: str = "api") -> Case:
     data = base_scenario(rng)
     if rng.random() < 0.6:
         data["gains"]["k_r"] = 0.0
-    data["obstacles"] = [crossing_obstacle(rng) for _ in range(rng.randint(1, 3))]
+    data["obstacles"] = [crossing_obstacle(rng, plausible=0.9) for _ in range(rng.randint(1, 3))]
     plant = "model" if rng.random() < 0.85 else "chain"
     return scenario_case("integrity", data, route=route, plant=plant)
 

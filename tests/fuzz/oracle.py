@@ -21,6 +21,7 @@ from __future__ import annotations
 import decimal
 import json
 import math
+import re
 from collections.abc import Sequence
 from decimal import Decimal
 from typing import Any
@@ -269,7 +270,14 @@ def message_problem(message: str) -> str | None:
     bad = [c for c in message if not c.isprintable()]
     if bad:
         return f"raw control characters {sorted(set(map(repr, bad)))[:5]}"
+    unfilled = PLACEHOLDER.search(message)
+    if unfilled:
+        return f"an unfilled placeholder {unfilled.group(0)}"
     return None
+
+
+PLACEHOLDER = re.compile(r"\{[a-z_]+:[.\d]*[a-z]\}")
+"""A format field left in a message (``{norm:.3g}``, ``{low:g}``): the text was never filled in."""
 
 
 def _no_constant(name: str) -> Any:

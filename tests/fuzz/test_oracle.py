@@ -181,6 +181,8 @@ def test_output_checks():
     assert oracle.message_problem("a\nb") == "2 lines"
     assert "characters" in oracle.message_problem("x" * 1001)
     assert "control" in oracle.message_problem("name \x1b[31m")
+    assert "placeholder" in oracle.message_problem("its length {norm:.3g} must lie in [{low:g}, 1]")
+    assert oracle.message_problem("scenario '{name}{0}': got {'a': 1}") is None
     assert oracle.nonfinite_json('{"a": 1.0, "b": null}') is None
     assert oracle.nonfinite_json('{"a": NaN}')
     assert oracle.nonfinite_json('{"a": [1e999]}')
