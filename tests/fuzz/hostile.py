@@ -449,7 +449,7 @@ def crossing_obstacle(
                 "center_m": [x0 + 0.0, rng.uniform(-0.3, 0.3)],
                 "radius_m": rng.choice([small, 0.3, 0.6]),
             }
-        axis = rng.choice(
+        direction = rng.choice(
             [
                 [0.0, 1.0, 0.0],
                 [0.0, 0.0, 1.0],
@@ -462,7 +462,7 @@ def crossing_obstacle(
             "type": "cylinder",
             "center_m": [x0, 0.0, 7.0],
             "radius_m": rng.choice([small, 0.3, 0.6]),
-            "axis": axis,
+            "axis": direction,
         }
         if rng.random() < 0.7:
             table["length_m"] = big
@@ -804,7 +804,7 @@ def gen_huge_list(rng: random.Random, route: str = "api") -> Case:
     """A list of up to a million elements where a vector or a short list goes."""
     data = base_scenario(rng)
     n = rng.choice([4, 1000, 100_000, 1_000_000])
-    path = rng.choice(
+    path: tuple[Any, ...] = rng.choice(
         [
             ("start", "position_m"),
             ("goal", "position_m"),
