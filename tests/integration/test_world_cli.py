@@ -203,3 +203,33 @@ def test_every_shape_is_drawn(tmp_path):
     )
     paths = draw_run_figures(quadfield.simulate(scenario), tmp_path)
     assert len(paths) == 3 and all(p.stat().st_size > 10_000 for p in paths)
+
+
+HOSTILE_PARAMS = [
+    ("random_spheres", "region_m=[[0, 1e308], [0, 1], [0, 1]]", "region_m[0][1]"),
+    ("random_spheres", "count=" + "9" * 400, "count"),
+    ("random_spheres", "count=" + "9" * 5000, None),
+    ("random_spheres", "count=" + "[" * 450 + "]" * 450, None),
+    ("random_spheres", "radius_range_m=[1e-9, 1e-8]", "radius_range_m[0]"),
+    ("poisson_forest", "region_m=[[-1e6, 1e6], [-1e6, 1e6]]", "density_per_m2"),
+    ("poisson_forest", "standoff_m=1e6", None),
+    ("concave_trap", "start_m=[1e6, 0, 7]", None),
+    ("narrow_passage", "wall_length_m=5e-324", "wall_length_m"),
+    ("goal_near_obstacle", "rho_max_m=1e300", "rho_max_m"),
+]
+
+
+@pytest.mark.parametrize(
+    ("name", "param", "key"), HOSTILE_PARAMS, ids=[p[:30] for _, p, _ in HOSTILE_PARAMS]
+)
+def test_world_hostile_params_are_one_line_exit_2(name, param, key):
+    """Values past the world's domain (design §9), huge integers and deep nesting: one line,
+    exit 2, the key named where there is one; nothing printed on stdout."""
+    proc = cli("world", name, "--param", param)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stdout == ""
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
+    assert "Traceback" not in proc.stderr and len(lines[0]) < 3000
+    if key is not None:
+        assert f"key '{key}'" in lines[0]

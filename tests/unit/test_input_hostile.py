@@ -39,8 +39,9 @@ from quadfield.errors import (
     read_text,
 )
 from quadfield.scenario import toml_writer
-from quadfield.scenario.loader import parse_value, scenario_from_dict
+from quadfield.scenario.loader import parse_position, parse_value, scenario_from_dict
 from quadfield.vehicles.params import load_preset
+from quadfield.world.domain import WORLD_LIMIT_M
 from quadfield.world.generators import generate
 from quadfield.world.rotorpy import load_rotorpy_world
 
@@ -440,3 +441,43 @@ def test_the_guards_do_not_slow_a_normal_load():
         quadfield.load_scenario("report-sim1", ["gains.k_a=4"])
     assert (time.perf_counter() - start) / 10 < 0.5, "a load takes more than 0.5 s"
     assert sys.getrecursionlimit() >= 1000  # the guards never lowered or raised it
+
+
+@FAST
+@given(
+    st.lists(
+        st.one_of(
+            st.floats(allow_nan=True),
+            st.integers(-(10**500), 10**500),
+            st.booleans(),
+            st.text(max_size=3),
+        ),
+        min_size=0,
+        max_size=4,
+    )
+)
+def test_positions_given_as_text_are_three_numbers_in_the_domain_or_one_line(values):
+    """``--start`` and ``--goal`` text: three finite numbers within the world's limit, else
+    one InputError (an integer too large for a float included)."""
+    text = (
+        "["
+        + ", ".join(
+            json.dumps(v)
+            if isinstance(v, str | bool)
+            else ("nan" if v != v else repr(v).replace("inf", "inf"))
+            for v in values
+        )
+        + "]"
+    )
+    ok = (
+        len(values) == 3
+        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
+        and all(abs(v) <= WORLD_LIMIT_M for v in values)
+    )
+    try:
+        position = parse_position(text, "--start")
+    except InputError as exc:
+        assert_one_line(exc)
+        assert not ok or "nan" in text or "inf" in text, text
+        return
+    assert ok and position == [float(v) for v in values]

@@ -23,6 +23,7 @@ from quadfield.errors import (
 from quadfield.scenario import toml_writer
 from quadfield.scenario.checks import ScenarioCheckError
 from quadfield.scenario.schema import Scenario
+from quadfield.world.domain import WORLD_LIMIT_M
 
 FIGURES_GAINS = {"k_a": 5.0, "k_r": 8.0, "k_y": 5.0, "k_psi": 40.0}
 """The gain set that reproduces the report's plots (design §5.5); the rest as the table."""
@@ -124,6 +125,26 @@ def parse_value(text: str, where: str = "--set") -> Any:
         raise InputError(where, None, f"invalid value: {exc}") from None
     check_nesting(value, where)
     return value
+
+
+def parse_position(text: str, where: str) -> list[float]:
+    """A position ``[x, y, z]`` (m) given as text (``--start``, ``--goal``): three numbers,
+    each finite and within the world's limit (``world.domain.WORLD_LIMIT_M``); one InputError
+    naming ``where`` otherwise (an integer too large for a float included)."""
+    value = parse_value(text, where)
+    if not (
+        isinstance(value, list)
+        and len(value) == 3
+        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+    ):
+        raise InputError(where, None, f"{brief(text)} is not a position [x, y, z] in m")
+    if not all(abs(v) <= WORLD_LIMIT_M for v in value):  # exact for integers of any size
+        raise InputError(
+            where,
+            None,
+            f"{brief(text)}: every coordinate must be finite and within +-{WORLD_LIMIT_M:g} m",
+        )
+    return [float(v) for v in value]
 
 
 def apply_override(raw: dict[str, Any], assignment: str, where: str) -> None:
