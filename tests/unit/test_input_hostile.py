@@ -459,16 +459,7 @@ def test_the_guards_do_not_slow_a_normal_load():
 def test_positions_given_as_text_are_three_numbers_in_the_domain_or_one_line(values):
     """``--start`` and ``--goal`` text: three finite numbers within the world's limit, else
     one InputError (an integer too large for a float included)."""
-    text = (
-        "["
-        + ", ".join(
-            json.dumps(v)
-            if isinstance(v, str | bool)
-            else ("nan" if v != v else repr(v).replace("inf", "inf"))
-            for v in values
-        )
-        + "]"
-    )
+    text = "[" + ", ".join(_toml_scalar(v) for v in values) + "]"
     ok = (
         len(values) == 3
         and all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
@@ -478,6 +469,14 @@ def test_positions_given_as_text_are_three_numbers_in_the_domain_or_one_line(val
         position = parse_position(text, "--start")
     except InputError as exc:
         assert_one_line(exc)
-        assert not ok or "nan" in text or "inf" in text, text
+        assert not ok, text
         return
     assert ok and position == [float(v) for v in values]
+
+
+def _toml_scalar(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value)
+    return repr(value)  # an int, or a float (nan and inf are TOML too)
