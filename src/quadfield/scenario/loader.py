@@ -16,6 +16,7 @@ from quadfield.errors import (
     InputError,
     brief,
     check_nesting,
+    clamp,
     is_regular_file,
     path_exists,
     read_text,
@@ -306,7 +307,7 @@ def checked(scenario: Scenario) -> Scenario:
         return scenario
     # a value of the wrong type written past validation is validation's to name: no warning
     raw = scenario.model_dump(mode="python", exclude_none=True, warnings=False)
-    return scenario_from_dict(raw, f"scenario '{brief(scenario.name, 200)}'")
+    return scenario_from_dict(raw, f"scenario '{clamp(str(scenario.name), 200)}'")
 
 
 def derive(scenario: Scenario, overrides: dict[str, Any]) -> Scenario:
