@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 from typing import Any
 
 import numpy as np
@@ -294,6 +295,7 @@ def _try(raw: dict[str, Any], key: str) -> None:
     except InputError as exc:
         message = exc.message
         assert "\n" not in message and len(message) < 3000
+        assert not re.search(r"\{[a-z_]+(:[^}]*)?\}", message), message  # no unfilled placeholder
         assert message.startswith(WHERE)
         # the key named is the key changed, a key it is checked against, or its table
         assert exc.key is not None

@@ -348,13 +348,17 @@ def test_the_reports_case_a_sphere_ten_metres_below_the_start():
             {"type": "cylinder", "center_m": [5, 0], "radius_m": 1, "axis": [1e9, 0, 0]},
             "obstacles.0.axis.0",
         ),
+        (
+            {"type": "cylinder", "center_m": [5, 0], "radius_m": 1, "axis": [0, 5e-324, 0]},
+            "obstacles.0.axis",
+        ),
     ],
 )
 def test_geometry_past_the_domain_is_refused_naming_the_key(obstacle, key):
     with pytest.raises(InputError) as info:
         _scenario([obstacle], (0.0, 0.0, 7.0), (10.0, 0.0, 7.0))
     assert info.value.key == key, info.value.message
-    assert "\n" not in info.value.message
+    assert "\n" not in info.value.message and "{" not in info.value.message
 
 
 @given(st.floats(1e4, 1e7), st.sampled_from(["start", "goal"]))

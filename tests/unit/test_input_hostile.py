@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import string
 import sys
@@ -67,6 +68,7 @@ def assert_one_line(err: InputError) -> None:
     assert "\n" not in message and "\r" not in message
     assert message.isprintable(), repr(message[:200])
     assert len(message) <= MAX_MESSAGE
+    assert not re.search(r"\{[a-z_]+(:[^}]*)?\}", message), message  # no unfilled placeholder
 
 
 @contextmanager

@@ -113,8 +113,8 @@ def _direction(vector: tuple[float, float, float]) -> tuple[float, float, float]
     if not MIN_DIRECTION <= norm <= MAX_DIRECTION:
         raise PydanticCustomError(
             "direction_length",
-            "its length {norm:.3g} must lie in [{low:g}, {high:g}] (it is normalised)",
-            {"norm": norm, "low": MIN_DIRECTION, "high": MAX_DIRECTION},
+            "its length {norm} must lie in [{low}, {high}] (it is normalised)",
+            {"norm": f"{norm:.3g}", "low": f"{MIN_DIRECTION:g}", "high": f"{MAX_DIRECTION:g}"},
         )
     return vector
 
