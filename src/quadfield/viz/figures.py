@@ -214,7 +214,7 @@ class PlaneObstacles:
     def bounded(self) -> np.ndarray:
         """(3, m, 2) whether each grown outline is finite and under ``FAR_M / 2`` along each
         axis of the plane (see ``outlines.bounded_axes``): only those set a view's limits."""
-        with np.errstate(invalid="ignore"):
+        with np.errstate(all="ignore"):
             span = self.high - self.low
             return np.isfinite(self.low) & np.isfinite(self.high) & (span < 0.5 * FAR_M)
 
@@ -336,6 +336,7 @@ def clip_convex_many(
                 s = (0.5 * bound - half_p) / (half_q - half_p)
                 s = np.clip(np.nan_to_num(s, nan=0.0), 0.0, 1.0)[:, :, None]
                 cut = (1.0 - s) * points + s * following
+                cut[:, :, k] = bound  # exactly on the side, however far the ends lie
             keep_p = valid & inside
             keep_cut = valid & (inside != next_inside)
             out = np.stack([points, cut], axis=2).reshape(m, -1, 2)

@@ -147,7 +147,7 @@ def bounded_axes(polygons: np.ndarray) -> np.ndarray:
     """(m, 2) whether each of the outlines ``polygons`` (m, h, 2) (m) is finite and spans less
     than ``FAR_M / 2`` along each axis of its plane: a shape cut at ``FAR_M`` (infinite) or
     bigger than that must not set a view's limits along that axis."""
-    with np.errstate(invalid="ignore"):
+    with np.errstate(all="ignore"):
         span = polygons.max(axis=1) - polygons.min(axis=1)
         return np.all(np.isfinite(polygons), axis=1) & (span < 0.5 * FAR_M)
 

@@ -266,7 +266,7 @@ def _view_box(
     ends = np.array([scenario.start.position_m, scenario.goal.position_m], dtype=float)
     low, high = ends.min(axis=0) - r, ends.max(axis=0) + r
     ob_low, ob_high = _extents(kinds, data)
-    with np.errstate(invalid="ignore"):
+    with np.errstate(all="ignore"):
         bounded = np.isfinite(ob_low) & np.isfinite(ob_high) & (ob_high - ob_low < 0.5 * FAR_M)
     for k in range(3):
         if bounded[:, k].any():
