@@ -232,7 +232,9 @@ def check_styles(
                 where, f"{key}[{n}]", f"unknown line properties: {shown(', '.join(unknown))}"
             )
         try:
-            Line2D([], [], **dict(style))
+            from matplotlib import cbook
+
+            Line2D([], [], **cbook.normalize_kwargs(dict(style), Line2D))
         except Exception as exc:  # a value matplotlib refuses
             problem = shown(f"{type(exc).__name__}: {exc}", 300)
             raise InputError(where, f"{key}[{n}]", problem) from None

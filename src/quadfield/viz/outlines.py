@@ -111,7 +111,12 @@ def support_points(kind: int, row: np.ndarray, directions: np.ndarray) -> np.nda
 
     Exact for every shape; infinite cylinders are cut at ``FAR_M`` along their axis and a
     half-space is the box of side 2 ``FAR_M`` behind its plane."""
-    return support_points_of(kind, np.asarray(row, dtype=float)[None, :], directions)[0]
+    from quadfield.viz.checks import check_array, check_kind
+
+    kind = check_kind("support_points", kind)
+    row = check_array("support_points", "row", row, (ROW,))
+    directions = check_array("support_points", "directions", directions, (None, 3))
+    return support_points_of(kind, row[None, :], directions)[0]
 
 
 def plane_directions(plane: str, n: int = N_DIRECTIONS) -> tuple[np.ndarray, np.ndarray]:
@@ -119,6 +124,12 @@ def plane_directions(plane: str, n: int = N_DIRECTIONS) -> tuple[np.ndarray, np.
     in ``plane``'s coordinates), counter-clockwise from the plane's first axis (unit). Every
     ``N_DIRECTIONS // n``-th of the full set, so a coarser outline's vertices are among the
     full outline's."""
+    if plane not in PLANES or n not in (1, 2, 4, 8, 16, 32, 64, 128, 256):
+        from quadfield.errors import InputError
+
+        raise InputError(
+            "plane_directions", None, f"expected a plane of {sorted(PLANES)} and n a power of 2"
+        )
     i, j = PLANES[plane]
     theta = np.linspace(0.0, 2.0 * math.pi, N_DIRECTIONS, endpoint=False)[:: N_DIRECTIONS // n]
     u = np.stack([np.cos(theta), np.sin(theta)], -1)
@@ -167,7 +178,13 @@ def outline(
     """The obstacle's outline in ``plane`` grown by ``inflate_m`` (m): an (h, 2) convex polygon
     (m), counter-clockwise, and whether it is bounded (``bounded_axes`` on both axes: an
     infinite shape's outline should not set the view's limits)."""
-    flat = flat_outlines(np.array([kind]), np.asarray(row, dtype=float)[None, :], plane)[0]
+    from quadfield.viz.checks import check_array, check_kind, check_plane, check_real
+
+    kind = check_kind("outline", kind)
+    row = check_array("outline", "row", row, (ROW,))
+    plane = check_plane("outline", plane)
+    inflate_m = check_real("outline", "inflate_m", inflate_m)
+    flat = flat_outlines(np.array([kind]), row[None, :], plane)[0]
     _, u = plane_directions(plane)
     with np.errstate(all="ignore"):
         polygon = flat + inflate_m * u
