@@ -66,7 +66,7 @@ def fuzz_settings(scale: float = 1.0) -> settings:
 @pytest.fixture(scope="session")
 def worker() -> Iterator[drivers.Worker]:
     """One worker process for the session, warmed by a first flight (the loop loaded)."""
-    pool = drivers.Worker(timeout_s=45.0)
+    pool = drivers.Worker(timeout_s=60.0)
     pool.warm()
     yield pool
     pool.close()

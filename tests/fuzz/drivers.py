@@ -288,6 +288,8 @@ def judge_cli(
             return verdict("message", f"{problem}: {lines[0][:300]!r}")
         return verdict("refused", lines[0][:300])
     if code != 0:
+        if "unexpected " in err and "defect" in err:  # an exception the command caught late
+            return verdict("traceback", f"exit {code}: {err.strip()[:300]}")
         return verdict("exit", f"exit {code}: {err[-300:]!r}")
     command = argv[0]
     if command == "run":
