@@ -75,7 +75,7 @@ def assert_finite_limits(fig) -> None:
 
 # --- names --------------------------------------------------------------------------------
 
-PIECES = st.sampled_from(list("$\\^_{}%#&~ ax\n\t\x00\x07\x1bρ") + ["\\frac", "$$", "\\x"])
+PIECES = st.sampled_from([*list("$\\^_{}%#&~ ax\n\t\x00\x07\x1bρ"), "\\frac", "$$", "\\x"])
 NASTY = st.lists(PIECES, min_size=1, max_size=30).map("".join) | st.text(
     min_size=200, max_size=2000
 )
@@ -177,7 +177,7 @@ def test_an_inf_clearance_is_a_gap_not_a_limit(scenario):
     fig = figures.plot_outputs(Result(scenario, "model", rows, {}))
     FigureCanvasAgg(fig).draw()
     rho_ax = next(ax for ax in fig.axes if ax.get_ylabel() == "ρ [m]")
-    low, high = rho_ax.get_ylim()
+    _low, high = rho_ax.get_ylim()
     assert math.isfinite(high) and high < 5.0
     line = rho_ax.get_lines()[0]
     assert np.isnan(line.get_ydata()[10:30]).all() and (line.get_ydata()[:10] == 2.0).all()

@@ -394,7 +394,9 @@ def _draw_obstacles_3d(
     if faces:
         collection = Poly3DCollection(faces, **OBSTACLE_STYLE)
         collection.set_gid("obstacles")
-        ax.add_collection3d(collection)
+        # the view box is set by the caller; matplotlib's own scaling would read the padding
+        # of faces with fewer vertices than others (a cap beside quads), which is not data
+        ax.add_collection3d(collection, autolim=False)
     return drawn, reaching
 
 
