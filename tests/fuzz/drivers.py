@@ -292,13 +292,23 @@ def judge_cli(
             return verdict("traceback", f"exit {code}: {err.strip()[:300]}")
         return verdict("exit", f"exit {code}: {err[-300:]!r}")
     command = argv[0]
+    raw = [c for c in out if not c.isprintable() and c not in "\n"]
+    if raw:
+        return verdict(
+            "message",
+            f"raw control characters {sorted(set(map(repr, raw)))[:5]} on standard output",
+        )
     if command == "run":
         allowed = len(lines) == 0 or (len(lines) == 1 and lines[0].startswith("warning: "))
         if not allowed:
             return verdict("exit", f"exit 0 with stderr {err[:300]!r}")
+        if lines and oracle.message_problem(lines[0]):
+            return verdict("message", f"warning line: {oracle.message_problem(lines[0])}")
         return _judge_run_outputs(case, argv, folder)
     if lines:
         return verdict("exit", f"exit 0 with stderr {err[:300]!r}")
+    if command == "show":
+        return _load_printed(out, folder, "show")
     if command == "world" and "--describe" not in argv and len(argv) > 1 and out.strip():
         return _fly_printed_world(out, folder)
     return verdict("accepted", f"exit 0, {len(out)} characters out")
@@ -343,6 +353,24 @@ def _judge_run_outputs(case: hostile.Case, argv: list[str], folder: Path) -> dic
     if lies:
         return verdict("integrity", lies[0], status=metrics.get("status"))
     return verdict("accepted", f"flown: {metrics.get('status')}", status=metrics.get("status"))
+
+
+def _load_printed(text: str, folder: Path, command: str) -> dict[str, Any]:
+    """What ``show`` printed must load as it is (the complete scenario, defaults filled in)."""
+    path = folder / "printed.toml"
+    path.write_text(text)
+    from quadfield.errors import InputError
+    from quadfield.scenario.loader import load_scenario
+
+    try:
+        load_scenario(str(path))
+    except InputError as exc:
+        return verdict("exit", f"what {command} printed does not load: {exc.message[:250]}")
+    except Exception as exc:
+        return verdict(
+            "traceback", f"what {command} printed: {type(exc).__name__}: {str(exc)[:200]}"
+        )
+    return verdict("accepted", f"exit 0, {len(text)} characters of TOML that load back")
 
 
 def _fly_printed_world(text: str, folder: Path) -> dict[str, Any]:

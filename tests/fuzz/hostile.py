@@ -1386,24 +1386,43 @@ def make_case(rng: random.Random, cls: str, route: str = "api") -> Case:
     gen = GENERATORS[cls]
     if cls in CLI_ONLY or cls in API_ONLY:
         return gen(rng)
-    return gen(rng, route)
+    case = gen(rng, route)
+    if case.route == "cli" and case.args["argv"][0] == "run" and rng.random() < 0.3:
+        as_show(case)
+    return case
+
+
+def as_show(case: Case) -> None:
+    """Turn a ``run FILE --out DIR ...`` case into ``show FILE`` with the same ``--set``s."""
+    argv = case.args["argv"]
+    sets = [a for i, a in enumerate(argv) if i > 0 and argv[i - 1] == "--set"]
+    case.args = {"argv": ["show", argv[1], *[x for item in sets for x in ("--set", item)]]}
 
 
 # --- the corpus --------------------------------------------------------------------------------
 
 
 def corpus_cases() -> list[Case]:
-    """The hand-written corpus as cases: every scenario and preset file (API and CLI), every
+    """The hand-written corpus as cases: every scenario (API, ``run`` and ``show``; ``run`` draws
+    the figures of a file named ``*_figures.toml``) and preset file (API and CLI), every
     RotorPy world, every line of overrides.txt and params.txt. A file's first line may say
     ``# expect: accept`` or ``# expect: refuse``."""
     cases: list[Case] = []
     for path in sorted((CORPUS / "scenarios").glob("*.toml")):
         raw = path.read_bytes()
         expect = _expectation(raw)
-        for route in ("api", "cli"):
+        for route in ("api", "cli", "show"):
             case = scenario_case(
-                "corpus_scenario", text=raw, route=route, expect=expect, label=path.name
+                "corpus_scenario",
+                text=raw,
+                route="api" if route == "api" else "cli",
+                expect=expect,
+                label=path.name,
             )
+            if route == "show":
+                as_show(case)
+            elif route == "cli" and path.stem.endswith("_figures"):
+                case.args["argv"].remove("--no-figures")
             cases.append(case)
     for path in sorted((CORPUS / "presets").glob("*.toml")):
         raw = path.read_bytes()
