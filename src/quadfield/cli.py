@@ -1,23 +1,27 @@
 """The ``quadfield`` command line: a thin layer over the library API.
 
-Bad input (a scenario, a key, a value) prints one line naming the file, the key and the
-problem, and exits with code 2; no traceback.
+Exit codes: 0 done; 1 the outputs (or standard output) could not be written, or a figure
+failed; 2 bad input (a scenario, a key, a value, an option, a busy or unfit ``--out``); 130
+interrupted (Ctrl-C). Every failure prints one line on standard error, never a traceback.
 """
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
 import sys
 import tomllib
+import warnings
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, NoReturn
+from typing import TYPE_CHECKING, Annotated, Any, NoReturn
 
 import typer
 from rich.console import Console
 from rich.table import Table
 from rich.text import Text
 
-from quadfield.errors import InputError
+from quadfield.errors import InputError, printable
 
 if TYPE_CHECKING:
     from quadfield.viz.background import FigureWorker
@@ -40,7 +44,16 @@ def _fail(exc: InputError) -> NoReturn:
 
 
 def _say(text: str) -> None:
-    console.print(Text(text), soft_wrap=True)
+    """Print ``text`` on standard output as it is (control characters shown as escapes)."""
+    console.print(Text(printable(text)), soft_wrap=True)
+
+
+def _complain(label: str, text: str, style: str = "bold red") -> None:
+    """One line on standard error: ``label`` then ``text`` (control characters escaped)."""
+    err_console.print(
+        Text.assemble((label, style), " ", " ".join(printable(t) for t in text.splitlines())),
+        soft_wrap=True,
+    )
 
 
 def _print_version(value: bool) -> None:
@@ -63,45 +76,6 @@ def _options(
     ] = False,
 ) -> None:
     """Quadrotor navigation: feedback linearization and artificial potential fields."""
-
-
-def _check_out(out: Path, force: bool, writes: str) -> None:
-    """Refuse, before any work and without creating anything, an output folder that cannot
-    be one, that cannot be written, or that holds files already (unless ``force``: then the
-    files the command writes are replaced and the others left). ``writes`` says what the
-    command writes, for the message."""
-    if out.is_symlink() and not out.exists():
-        raise InputError("--out", None, f"'{out}' is a symbolic link to nothing")
-    if out.exists() and not out.is_dir():
-        raise InputError("--out", None, f"'{out}' exists and is not a folder")
-    if not out.is_dir():
-        return
-    try:
-        with os.scandir(out) as entries:
-            taken = next(entries, None) is not None
-    except OSError as exc:
-        raise InputError("--out", None, f"cannot read '{out}': {exc.strerror}") from None
-    if taken and not force:
-        raise InputError(
-            "--out",
-            None,
-            f"'{out}' exists and is not empty: choose another folder, or give --force to "
-            f"replace {writes} there (other files are left)",
-        )
-    probe = out / f".quadfield-write-test-{os.getpid()}"
-    try:  # a real write: permissions, a read-only file system, a folder one cannot enter
-        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
-        probe.unlink()
-    except OSError as exc:
-        raise InputError("--out", None, f"cannot write into '{out}': {exc.strerror}") from None
-
-
-def _make_out(out: Path) -> None:
-    """Create the output folder (and its parents); one-line InputError when it cannot be."""
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError("--out", None, f"cannot create '{out}': {exc.strerror}") from None
 
 
 SetOption = Annotated[
@@ -132,15 +106,19 @@ def run(
     force: Annotated[
         bool,
         typer.Option(
-            "--force", help="Write into a non-empty --out, replacing the files run writes."
+            "--force",
+            help="Replace a previous command's outputs in --out (other files there are kept).",
         ),
     ] = False,
 ) -> None:
-    """Run one scenario: writes metrics.json, trajectory.csv and figures into --out."""
+    """Run one scenario: writes metrics.json, trajectory.csv, the figures and manifest.json
+    into --out, as one unit (the folder holds this run whole, or the previous one whole)."""
+    from quadfield.sim.compile import as_plant
+
     try:
         if view_3d and not figures:
             raise InputError("--3d", None, "draws a figure: give --3d or --no-figures, not both")
-        _check_out(out, force, "metrics.json, trajectory.csv and the figures")
+        as_plant(plant, "--plant", None)
     except InputError as exc:
         _fail(exc)
     from quadfield.viz.background import FigureWorker
@@ -148,10 +126,13 @@ def run(
     # First thing: the worker imports matplotlib while this process imports the compiler.
     worker = FigureWorker() if figures else None
     try:
-        _run(scenario, plant, out, set_ or [], worker, view_3d)
+        _run(scenario, plant, out, set_ or [], worker, view_3d, force)
     finally:  # never leave a worker behind, however the command ends (Ctrl-C included)
         if worker:
             worker.close()
+
+
+RUN_WRITES = "metrics.json, trajectory.csv and the figures"
 
 
 def _run(
@@ -161,36 +142,86 @@ def _run(
     sets: list[str],
     worker: FigureWorker | None,
     view_3d: bool,
+    force: bool,
 ) -> None:
+    from quadfield.io.outputs import OutputFolder
     from quadfield.scenario.loader import load_scenario
-    from quadfield.sim.compile import as_plant
-    from quadfield.sim.simulation import simulate
-    from quadfield.viz.background import FigureError
 
     try:
-        as_plant(plant, "--plant", None)
-        sc = load_scenario(scenario, sets)
-        _make_out(out)
+        with OutputFolder(out, force=force, writes=RUN_WRITES, command="run") as unit:
+            sc = load_scenario(scenario, sets)
+            result, names, interrupted, figure_error = _fly_and_write(
+                sc, plant, unit, worker, view_3d
+            )
     except InputError as exc:
         _fail(exc)
-    result = simulate(sc, plant)
-    if worker:
-        worker.start_drawing(result, out, view_3d=view_3d)
-    written = [result.write_metrics(out / "metrics.json"), result.to_csv(out / "trajectory.csv")]
-    if worker:
-        try:
-            written += worker.finish()
-        except FigureError as exc:  # the CSV and JSON are written already
-            for path in written:
-                _say(f"wrote {path}")
-            err_console.print(Text.assemble(("error:", "bold red"), f" {exc}"), soft_wrap=True)
-            raise typer.Exit(code=1) from None
+    except OSError as exc:
+        _complain("error:", _write_failure(exc, out))
+        raise typer.Exit(code=1) from None
+    paths = [out / name for name in names]
+    if interrupted:
+        _complain(
+            "interrupted:",
+            f"at t = {result.metrics['end_time_s']:.3f} s of {sc.duration_s:g} s; "
+            f"{', '.join(names)} up to then written into {out}",
+            "yellow",
+        )
+        raise typer.Exit(code=130)
+    if figure_error is not None:
+        for path in paths:
+            _say(f"wrote {path}")
+        _complain("error:", figure_error)
+        raise typer.Exit(code=1)
     _print_metrics(result.metrics, f"{sc.name} ({plant})")
-    for path in written:
+    for path in paths:
         _say(f"wrote {path}")
     warning = _status_warning(result.metrics)
     if warning is not None:
-        err_console.print(Text.assemble(("warning:", "yellow"), f" {warning}"), soft_wrap=True)
+        _complain("warning:", warning, "yellow")
+
+
+def _fly_and_write(
+    sc: Any, plant: str, unit: Any, worker: FigureWorker | None, view_3d: bool
+) -> tuple[Any, list[str], bool, str | None]:
+    """Simulate ``sc`` and write its outputs into the staging folder ``unit.path``, then
+    commit them. Returns (result, the names written, interrupted?, the figure error or
+    None). Ctrl-C during the run keeps what was computed (status ``interrupted``); before
+    the first step, or before anything was written, nothing replaces the previous outputs."""
+    from quadfield.io.outputs import MANIFEST
+    from quadfield.sim.simulation import RunInterrupted, simulate
+    from quadfield.viz.background import FigureError
+
+    interrupted, figure_error = False, None
+    try:
+        result = simulate(sc, plant)
+    except RunInterrupted as exc:
+        if not exc.result.rows.shape[0]:
+            raise KeyboardInterrupt from None
+        interrupted, result = True, exc.result
+    written: list[Path] = []
+    try:
+        if worker and not interrupted:
+            worker.start_drawing(result, unit.path, view_3d=view_3d)
+        written.append(result.write_metrics(unit.path / "metrics.json"))
+        written.append(result.to_csv(unit.path / "trajectory.csv"))
+        if worker and not interrupted:
+            try:
+                written += worker.finish()
+            except FigureError as exc:  # the CSV and JSON are written: keep them
+                figure_error = str(exc)
+    except KeyboardInterrupt:  # while writing: keep what is whole (the run is)
+        if len(written) < 2:
+            raise
+        interrupted = True
+    unit.commit({"scenario": sc.name, "plant": str(plant), "status": result.metrics["status"]})
+    names = [path.name for path in written] + [MANIFEST]
+    return result, names, interrupted, figure_error
+
+
+def _write_failure(exc: OSError, out: Path) -> str:
+    """One line for outputs that could not be written (the folder keeps the previous ones)."""
+    reason = exc.strerror or str(exc)
+    return f"cannot write the outputs into '{out}': {reason}; it holds its previous outputs"
 
 
 def _status_warning(metrics: dict) -> str | None:
@@ -215,12 +246,12 @@ def _status_warning(metrics: dict) -> str | None:
 
 
 def _print_metrics(metrics: dict, title: str) -> None:
-    table = Table(title=Text(title), show_header=True, header_style="bold")
+    table = Table(title=Text(printable(title)), show_header=True, header_style="bold")
     table.add_column("metric")
     table.add_column("value", justify="right")
     for key, value in metrics.items():
         text = "—" if value is None else f"{value:.6g}" if isinstance(value, float) else str(value)
-        table.add_row(key, Text(text))
+        table.add_row(key, Text(printable(text)))
     console.print(table)
 
 
@@ -230,16 +261,29 @@ def paper(
     force: Annotated[
         bool,
         typer.Option(
-            "--force", help="Write into a non-empty --out, replacing the files paper writes."
+            "--force",
+            help="Replace a previous command's outputs in --out (other files there are kept).",
         ),
     ] = False,
 ) -> None:
     """Reproduce the report's MATLAB part: Sim 1–3 on both plants, the k_a study, figures, report.md."""
+    from quadfield.io.outputs import OutputFolder
+
+    writes = "the figures, metrics.json and report.md"
     try:
-        _check_out(out, force, "the figures, metrics.json and report.md")
-        _make_out(out)
+        with OutputFolder(out, force=force, writes=writes, command="paper") as unit:
+            paths = _reproduce(unit.path)
+            unit.commit()
     except InputError as exc:
         _fail(exc)
+    except OSError as exc:
+        _complain("error:", _write_failure(exc, out))
+        raise typer.Exit(code=1) from None
+    _say(f"wrote {len(paths)} files into {out}/ (see {out / 'report.md'})")
+
+
+def _reproduce(folder: Path) -> list[Path]:
+    """Fly the report's runs with a progress bar; write the outputs into ``folder``."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from quadfield import paper as reproduction
@@ -258,9 +302,9 @@ def paper(
             lambda label: progress.update(task, advance=1, description=label)
         )
         progress.update(task, description="figures and report")
-        paths = reproduction.write_outputs(runs, out)
+        paths = reproduction.write_outputs(runs, folder)
         progress.update(task, advance=1, description="done")
-    _say(f"wrote {len(paths)} files into {out}/ (see {out / 'report.md'})")
+    return paths
 
 
 @app.command()
@@ -408,21 +452,107 @@ def _rotorpy_scenario(path: Path, start: str | None, goal: str | None, duration:
     }
 
 
+class _ClosedStream:
+    """Stands for a standard stream the shell closed (``>&-``): every write fails."""
+
+    closed = True
+    encoding = "utf-8"
+
+    def write(self, text: str) -> int:
+        raise OSError(errno.EBADF, "standard output is closed")
+
+    def flush(self) -> None:
+        pass
+
+    def isatty(self) -> bool:
+        return False
+
+    def fileno(self) -> int:
+        raise OSError(errno.EBADF, "standard output is closed")
+
+
+def _usage_line(exc: Any) -> str:
+    """A usage error (an unknown option, a missing argument, a bad value) as one line."""
+    ctx = getattr(exc, "ctx", None)
+    where = ctx.command_path if ctx is not None else "quadfield"
+    hint = f" (see '{where} --help')" if ctx is not None else ""
+    message = " ".join(line.strip() for line in exc.format_message().splitlines() if line.strip())
+    return f"{where}: {message}{hint}"
+
+
+def run_cli(argv: list[str] | None = None) -> int:
+    """Run one ``quadfield`` command in this process (``argv`` without the program name;
+    default ``sys.argv[1:]``) and return its exit code: 0 done, 1 an output or standard
+    output could not be written (or a figure failed), 2 bad input, 130 interrupted. Every
+    failure is one line on standard error. ``QUADFIELD_DEBUG=1`` shows the traceback of an
+    unexpected error instead."""
+    from typer._click.exceptions import ClickException, NoArgsIsHelpError
+    from typer.exceptions import Abort, Exit
+    from typer.main import get_command
+
+    args = list(sys.argv[1:] if argv is None else argv)
+    if sys.stdout is None:
+        sys.stdout = _ClosedStream()  # type: ignore[assignment]
+    code = 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # the command says what went wrong
+        try:
+            command = get_command(app)
+            with command.make_context("quadfield", args) as ctx:
+                command.invoke(ctx)
+        except Exit as exc:
+            code = exc.exit_code
+        except NoArgsIsHelpError as exc:
+            _say(exc.format_message())
+        except ClickException as exc:
+            _complain("error:", _usage_line(exc))
+            code = getattr(exc, "exit_code", 2)
+        except InputError as exc:
+            _complain("error:", exc.message)
+            code = 2
+        except (KeyboardInterrupt, Abort):
+            _complain("interrupted:", "nothing was written", "yellow")
+            code = 130
+        except OSError as exc:
+            code = _stream_failure(exc)
+        except Exception as exc:
+            if os.environ.get("QUADFIELD_DEBUG"):
+                raise
+            _complain(
+                "error:",
+                f"unexpected {type(exc).__name__}: {exc} (a defect: please report it with the "
+                f"command; QUADFIELD_DEBUG=1 shows where)",
+            )
+            code = 1
+    try:
+        sys.stdout.flush()
+    except OSError as exc:
+        code = _stream_failure(exc) or code
+    return code
+
+
+def _stream_failure(exc: OSError) -> int:
+    """Report an error writing standard output (or a file) in one line; returns 1. A closed
+    pipe (``| head``) is not reported: the reader has what it wanted."""
+    if exc.errno == errno.EPIPE:
+        with contextlib.suppress(OSError, ValueError):
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - nothing more to say there
+        return 1
+    target = f"'{exc.filename}'" if exc.filename else "standard output"
+    with contextlib.suppress(OSError, ValueError):
+        _complain("error:", f"cannot write {target}: {exc.strerror or exc}")
+    return 1
+
+
 def main() -> None:
-    """Entry point of the ``quadfield`` command.
+    """Entry point of the ``quadfield`` command (see ``run_cli`` for the exit codes).
 
     Every output is written (atomically) and every worker joined before a command returns,
     so the process then leaves at once: tearing down the compiler and plotting modules would
     add about a fifth of a second to each command, for nothing."""
-    try:
-        app()
-        code = 0
-    except SystemExit as exc:
-        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
-        if not isinstance(exc.code, int | None):
-            print(exc.code, file=sys.stderr)
-    sys.stdout.flush()
-    sys.stderr.flush()
+    code = run_cli()
+    with contextlib.suppress(OSError, ValueError, AttributeError):
+        sys.stderr.flush()
     os._exit(code)
 
 

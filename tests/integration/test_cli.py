@@ -353,7 +353,7 @@ RUN_WRITES = "metrics.json, trajectory.csv and the figures"
 def not_empty_line(out: Path, writes: str = RUN_WRITES) -> str:
     return (
         f"error: --out: '{out}' exists and is not empty: choose another folder, or give --force "
-        f"to replace {writes} there (other files are left)"
+        f"to replace {writes} there (other files are kept)"
     )
 
 
@@ -382,7 +382,7 @@ def test_force_replaces_what_run_writes_and_leaves_the_rest(tmp_path):
     assert json.loads((out / "metrics.json").read_text()) == expected.metrics
     png_size(out / "xy.png")
     assert (out / "notes.txt").read_text() == "mine"
-    written = {"metrics.json", "trajectory.csv", *FIGURES}
+    written = {"metrics.json", "trajectory.csv", "manifest.json", *FIGURES}
     assert {p.name for p in out.iterdir()} == written | {"notes.txt"}  # no temporary left
 
 
@@ -391,7 +391,11 @@ def test_an_empty_existing_out_needs_no_force(tmp_path):
         "run", "report-sim1", "--no-figures", "--set", "duration_s=1", "--out", str(tmp_path)
     )
     assert proc.returncode == 0, proc.stderr
-    assert {p.name for p in tmp_path.iterdir()} == {"metrics.json", "trajectory.csv"}
+    assert {p.name for p in tmp_path.iterdir()} == {
+        "metrics.json",
+        "trajectory.csv",
+        "manifest.json",
+    }
 
 
 def test_out_through_a_symbolic_link(tmp_path):
@@ -423,10 +427,14 @@ def test_out_below_a_file_is_one_line(tmp_path):
 
 @pytest.mark.skipif(not Path("/sys/kernel").is_dir(), reason="needs a Linux /sys")
 def test_an_out_that_cannot_be_written_is_one_line():
-    """/sys refuses new files even to root: the folder is checked by writing, not by mode."""
+    """/sys refuses new folders even to root: the folder is checked by making it, not by
+    mode; a folder holding other folders is refused even with --force."""
+    out = "/sys/kernel/quadfield-out"
+    proc = quadfield_cli("run", "report-sim1", "--no-figures", "--out", out)
+    assert assert_one_line_error(proc).startswith(f"error: --out: cannot create '{out}': ")
     proc = quadfield_cli("run", "report-sim1", "--no-figures", "--out", "/sys/kernel", "--force")
     line = assert_one_line_error(proc)
-    assert line.startswith("error: --out: cannot write into '/sys/kernel': ")
+    assert line.startswith("error: --out: '/sys/kernel' holds folders or special files (")
 
 
 def test_two_runs_at_once_into_different_folders(tmp_path):
@@ -456,7 +464,12 @@ def test_two_runs_at_once_into_different_folders(tmp_path):
         assert proc.returncode == 0, err
     for key, duration in durations.items():
         out = tmp_path / key
-        assert {p.name for p in out.iterdir()} == {"metrics.json", "trajectory.csv", *FIGURES}
+        assert {p.name for p in out.iterdir()} == {
+            "metrics.json",
+            "trajectory.csv",
+            "manifest.json",
+            *FIGURES,
+        }
         expected = quadfield.simulate(
             quadfield.load_scenario("report-sim1", [f"duration_s={duration}"])
         )
@@ -524,7 +537,7 @@ def test_a_run_stopped_by_another_event_than_its_status_says_both(tmp_path):
     proc, metrics = run_metrics(tmp_path / "out", str(path), "--set", 'sensing="laser"')
     assert metrics["status"] == "collided"
     reason, stopped_by = metrics["status_reason"], metrics["stopped_by"]
-    assert "divergence_m" in stopped_by and stopped_by != reason
+    assert "divergence bound" in stopped_by and stopped_by != reason
     assert proc.stderr == (
         f"warning: collided: {reason}; the run stopped early: {stopped_by}; "
         "outputs up to then were written\n"
@@ -540,7 +553,12 @@ def test_run_3d_also_writes_the_3d_view(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     names = {*FIGURES, "view_3d.png"}
-    assert {p.name for p in tmp_path.iterdir()} == {"metrics.json", "trajectory.csv", *names}
+    assert {p.name for p in tmp_path.iterdir()} == {
+        "metrics.json",
+        "trajectory.csv",
+        "manifest.json",
+        *names,
+    }
     width, height = png_size(tmp_path / "view_3d.png")
     assert width >= 400 and height >= 300
     assert f"wrote {tmp_path / 'view_3d.png'}" in proc.stdout

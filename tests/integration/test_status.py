@@ -118,8 +118,15 @@ def test_a_collision_takes_priority_over_the_divergence_after_it():
     assert m["status"] == "collided"
     assert m["collision_time_s"] == pytest.approx(16.313, abs=1e-3)
     assert "touched an obstacle" in m["status_reason"]
-    assert m["stopped_by"] is not None and "divergence_m" in m["stopped_by"]
+    # the state blows up: the run stops when the tilt is ten times past its limit, before
+    # any number overflows, and every stored row is finite
+    assert (
+        m["stopped_by"] is not None
+        and "tilt" in m["stopped_by"]
+        and "divergence bound" in m["stopped_by"]
+    )
     assert m["end_time_s"] > m["collision_time_s"]
+    assert np.isfinite(np.delete(res.rows, [18, 24], axis=1)).all()
     # the first stored rho <= 0 is within an output step of the collision time
     first = res.t[np.argmax(res.rho <= 0)]
     assert first - 0.01 <= m["collision_time_s"] <= first

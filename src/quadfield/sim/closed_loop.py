@@ -37,13 +37,21 @@ class LoopConfig(NamedTuple):
     divergence_m: float
     """A position farther than this from the origin stops the run as diverged (m)."""
     max_speed_mps: float
-    """A speed above this stops the run as implausible (m/s)."""
+    """A speed above this flags the run implausible (m/s)."""
     max_tilt_rad: float
-    """|roll| or |pitch| above this stops the run as implausible (rad)."""
+    """|roll| or |pitch| above this flags the run implausible (rad)."""
     max_thrust_N: float
-    """A thrust U1 above this stops the run as implausible (N)."""
+    """A thrust U1 above this flags the run implausible (N)."""
     max_rate_radps: float
-    """A body rate |p|, |q| or |r| above this stops the run as implausible (rad/s)."""
+    """A body rate |p|, |q| or |r| above this flags the run implausible (rad/s)."""
+    diverge_speed_mps: float
+    """A speed above this stops the run as diverged (m/s)."""
+    diverge_tilt_rad: float
+    """|roll| or |pitch| above this stops the run as diverged (rad)."""
+    diverge_thrust_N: float
+    """|U1| above this stops the run as diverged (N)."""
+    diverge_rate_radps: float
+    """A body rate above this stops the run as diverged (rad/s)."""
     progress_window_steps: int
     """Steps of the progress window of the trapped test; 0: no test (tracking guidance)."""
     min_progress_m: float

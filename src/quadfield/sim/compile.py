@@ -23,7 +23,7 @@ from quadfield.scenario.checks import (
     steps_ratio,
 )
 from quadfield.scenario.loader import checked
-from quadfield.scenario.schema import Scenario
+from quadfield.scenario.schema import Limits, Scenario
 from quadfield.sensors.laser import (
     BELOW_MIN_CONTACT,
     BELOW_MIN_IGNORE,
@@ -46,7 +46,7 @@ from quadfield.sim.stages import (
     RotorClamp,
     TrackingPlanner,
 )
-from quadfield.sim.status import Plant
+from quadfield.sim.status import DIVERGENCE_FACTOR, Plant
 
 TRAPPED_SPEED_MPS = 1e-3
 """A field run that ends slower than this (m/s), away from the goal, is trapped."""
@@ -87,7 +87,9 @@ def loop_config(scenario: Scenario, vp: Any) -> LoopConfig:
     every = steps_ratio(scenario.output_dt_s, scenario.dt_s)
     if n_steps is None or every is None:  # refused by validation
         raise InputError(f"scenario '{scenario.name}'", "dt_s", "steps do not divide the run")
-    lim = scenario.limits
+    lim, default = scenario.limits, Limits()
+    weight = vp.mass_kg * vp.gravity_m_per_s2
+    max_thrust = lim.max_thrust_to_weight * weight
     window = 0
     if scenario.guidance == "field" and lim.progress_window_s > 0:
         window = max(1, round(lim.progress_window_s / scenario.dt_s))
@@ -100,13 +102,25 @@ def loop_config(scenario: Scenario, vp: Any) -> LoopConfig:
         divergence_m=lim.divergence_m,
         max_speed_mps=lim.max_speed_mps,
         max_tilt_rad=lim.max_tilt_rad,
-        max_thrust_N=lim.max_thrust_to_weight * vp.mass_kg * vp.gravity_m_per_s2,
+        max_thrust_N=max_thrust,
         max_rate_radps=lim.max_rate_radps,
+        # DIVERGENCE_FACTOR times the larger of the limit and its default: a tighter flag never
+        # stops a run
+        diverge_speed_mps=_beyond(lim.max_speed_mps, default.max_speed_mps),
+        diverge_tilt_rad=_beyond(lim.max_tilt_rad, default.max_tilt_rad),
+        diverge_thrust_N=_beyond(max_thrust, default.max_thrust_to_weight * weight),
+        diverge_rate_radps=_beyond(lim.max_rate_radps, default.max_rate_radps),
         progress_window_steps=window,
         min_progress_m=lim.min_progress_m,
         trap_distance_m=lim.trap_distance_m,
         trapped_speed_mps=TRAPPED_SPEED_MPS,
     )
+
+
+def _beyond(limit: float, default: float) -> float:
+    """The divergence bound of a plausibility limit (its units): ``DIVERGENCE_FACTOR`` times
+    the larger of the limit and its default."""
+    return DIVERGENCE_FACTOR * max(limit, default)
 
 
 def laser_sensor(scenario: Scenario) -> tuple[LaserSensor, int]:

@@ -5,7 +5,11 @@ controller evaluated at every stage) -> ``log`` (a row every ``output_every`` st
 ``accumulate`` (the in-loop metrics) -> status and stop checks (a collision or an
 implausible state decides the status and the run goes on; a singularity, a divergence or a
 lack of progress stops it, without overriding an earlier collision). Only output steps are
-stored; metrics that need every step are accumulated here.
+stored, and only finite ones; metrics that need every step are accumulated here.
+
+The loop runs in chunks of steps: its state between them (the plant and controller state,
+the step, the status so far) lives in one ``carry`` array, so Python gets control back
+between chunks (to honour Ctrl-C) and a chunked run is bit for bit the run in one piece.
 
 This is the one module that borrows arrays (``sim.borrow``): the driver's inputs, outputs and
 scratch are borrowed views, so the inlined stages count no references.
@@ -60,6 +64,11 @@ _R_STOPPED_AWAY = int(Reason.STOPPED_AWAY)
 _R_THRUST = int(Reason.THRUST)
 _R_TILT = int(Reason.TILT)
 _R_TOO_FAR = int(Reason.TOO_FAR)
+_R_SPEED_DIVERGED = int(Reason.SPEED_DIVERGED)
+_R_TILT_DIVERGED = int(Reason.TILT_DIVERGED)
+_R_THRUST_DIVERGED = int(Reason.THRUST_DIVERGED)
+_R_RATE_DIVERGED = int(Reason.RATE_DIVERGED)
+_R_NOT_FINITE_OUTPUT = int(Reason.NOT_FINITE_OUTPUT)
 
 
 class Outputs(NamedTuple):
@@ -201,9 +210,6 @@ def _init_metrics(metrics: np.ndarray) -> None:
     metrics[G.M_T_YAW] = np.nan
 
 
-_init_metrics_compiled = njit(cache=True, error_model="numpy", inline="always")(_init_metrics)
-
-
 # ---------------------------------------------------------------------------------------------
 # the driver
 
@@ -233,16 +239,91 @@ class RunEnd(NamedTuple):
     """When (s)."""
 
 
-def drive(spec, x0, scr, out, rng) -> tuple:
-    """The loop of ``run_loop`` for the stages of ``spec`` from ``x0`` (14,) (assembled once per
-    combination of stage records; compiled as one function). Returns the fields of ``RunEnd``
-    (times in s)."""
-    return assemble_driver(stage_classes(spec))(spec, x0, scr, out, rng)
+# the loop's state between chunks (``carry``): scalars, then the state x
+C_K = 0  # the next step index
+C_STATUS = 1
+C_REASON = 2
+C_VALUE = 3
+C_T_REASON = 4
+C_STOP = 5
+C_STOP_VALUE = 6
+C_T_STOP = 7
+C_N_ROWS = 8
+C_N_SCANS = 9
+C_BEST = 10  # closest approach to the goal so far (m)
+C_BEST_AT_WINDOW = 11  # ... at the last progress window
+C_DONE = 12  # 1 once the run has ended
+C_T = 13  # time of the last state (s)
+C_X = 14  # the state follows
+
+
+def new_carry(x0: np.ndarray, metrics: np.ndarray) -> np.ndarray:
+    """The loop state of a run about to start from ``x0`` (14,) (SI, ``model.state`` layout of
+    its plant): step 0, nothing decided, no rows. Also resets the accumulators ``metrics``."""
+    carry = np.zeros(C_X + x0.shape[0])
+    carry[C_STATUS] = _COMPLETED
+    carry[[C_VALUE, C_T_REASON, C_STOP_VALUE, C_T_STOP]] = np.nan
+    carry[[C_BEST, C_BEST_AT_WINDOW]] = np.inf
+    carry[C_X:] = x0
+    _init_metrics(metrics)
+    return carry
+
+
+def end_of(carry: np.ndarray) -> RunEnd:
+    """The ``RunEnd`` that ``carry`` holds (times in s)."""
+    c = carry
+    return RunEnd(
+        n_rows=int(c[C_N_ROWS]),
+        status=int(c[C_STATUS]),
+        t_end_s=float(c[C_T]),
+        n_scans=int(c[C_N_SCANS]),
+        reason=int(c[C_REASON]),
+        value=float(c[C_VALUE]),
+        t_reason_s=float(c[C_T_REASON]),
+        stop=int(c[C_STOP]),
+        stop_value=float(c[C_STOP_VALUE]),
+        t_stop_s=float(c[C_T_STOP]),
+    )
+
+
+def drive(spec, scr, out, rng, carry, k_stop) -> bool:
+    """The loop of ``run_loop`` for the stages of ``spec`` (assembled once per combination of
+    stage records; compiled as one function). Returns whether the run has ended."""
+    return assemble_driver(stage_classes(spec))(spec, scr, out, rng, carry, k_stop)
 
 
 @overload(drive)
-def _drive_compiled(spec, x0, scr, out, rng):  # type: ignore[no-untyped-def]
+def _drive_compiled(spec, scr, out, rng, carry, k_stop):  # type: ignore[no-untyped-def]
     return assemble_driver(stage_classes_of_type(spec))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _finite_row(row) -> int:
+    """The index of the first non-finite entry of a stored ``row``, -1 if none. ``rho`` and
+    ``rho_est`` may be +inf (no obstacle, nothing seen): that is their value, not a fault."""
+    for i in range(row.shape[0]):
+        v = row[i]
+        if not math.isfinite(v) and not ((i == G.COL_RHO or i == G.COL_RHO_EST) and v == np.inf):
+            return i
+    return -1
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _diverged(xm, cfg) -> tuple:
+    """The first divergence bound (``LoopConfig.diverge_*``, ``DIVERGENCE_FACTOR`` times a
+    plausibility limit) the model view ``xm`` (14,) crosses: (reason, value); (NONE, 0)."""
+    speed = _norm3(xm[S.VX], xm[S.VY], xm[S.VZ])
+    if not speed <= cfg.diverge_speed_mps:
+        return _R_SPEED_DIVERGED, speed
+    tilt = max(abs(xm[S.PHI]), abs(xm[S.THETA]))
+    if not tilt <= cfg.diverge_tilt_rad:
+        return _R_TILT_DIVERGED, tilt
+    if not abs(xm[S.U1]) <= cfg.diverge_thrust_N:
+        return _R_THRUST_DIVERGED, xm[S.U1]
+    rate = max(abs(xm[S.P]), max(abs(xm[S.Q]), abs(xm[S.R])))
+    if not rate <= cfg.diverge_rate_radps:
+        return _R_RATE_DIVERGED, rate
+    return _R_NONE, 0.0
 
 
 @functools.cache
@@ -251,37 +332,41 @@ def assemble_driver(classes: tuple[type, ...]) -> Any:
     loop = assemble(classes)
     step, sample, rotor_forces = rk4(loop.derivative), loop.sample, loop.forces
 
-    def run(spec, x0, scr, out, rng):
+    def run(spec, scr, out, rng, carry, k_stop):
         spec, scr, out = borrow_tree(spec), borrow_tree(scr), borrow_tree(out)
+        c = borrowed_view(carry)
+        if c[C_DONE] != 0.0:
+            return True
         cfg, goal = spec.config, spec.goal
         rows, metrics = out.rows, out.metrics
-        n = x0.shape[0]
+        n = c.shape[0] - C_X
+        x = borrowed_view(c[C_X:])
         # one buffer owns the integrator's memory, kept alive to the end; the loop works on
         # borrowed views of it
-        buf = np.zeros(8 * n)
-        x = borrowed_view(buf[0:n])
-        xn = borrowed_view(buf[n : 2 * n])
+        buf = np.zeros(7 * n)
+        xn = borrowed_view(buf[0:n])
         work = Rk4Work(
-            borrowed_view(buf[2 * n : 6 * n].reshape((4, n))),
+            borrowed_view(buf[n : 5 * n].reshape((4, n))),
+            borrowed_view(buf[5 * n : 6 * n]),
             borrowed_view(buf[6 * n : 7 * n]),
-            borrowed_view(buf[7 * n : 8 * n]),
         )
-        for i in range(n):
-            x[i] = x0[i]
         system = ClosedLoop(spec, scr)
         rep, xm = scr.report, scr.xm
-        _init_metrics_compiled(metrics)
         dt = cfg.dt_s
         # the status and the event that decided it; the event that stopped the run, if any
-        status, reason, value, t_reason = _COMPLETED, 0, np.nan, np.nan
-        stop, stop_value, t_stop = 0, np.nan, np.nan
-        n_rows = 0
-        n_scans = 0
-        best = np.inf  # closest approach to the goal so far (m)
-        best_at_window = np.inf
-        k = 0
-        t = 0.0
-        while True:
+        status, reason, value, t_reason = (
+            int(c[C_STATUS]),
+            int(c[C_REASON]),
+            c[C_VALUE],
+            c[C_T_REASON],
+        )
+        stop, stop_value, t_stop = int(c[C_STOP]), c[C_STOP_VALUE], c[C_T_STOP]
+        n_rows, n_scans = int(c[C_N_ROWS]), int(c[C_N_SCANS])
+        best, best_at_window = c[C_BEST], c[C_BEST_AT_WINDOW]
+        k = int(c[C_K])
+        t = c[C_T]
+        done = False
+        while k < k_stop:
             t = k * dt
             last = k == cfg.n_steps
             n_scans += sample(spec.sensor, k, x, spec, scr, out, rng)
@@ -291,9 +376,12 @@ def assemble_driver(classes: tuple[type, ...]) -> Any:
             F1, F2, F3, F4 = rotor_forces(
                 spec.allocation, rep[R_U1], rep[R_U2], rep[R_U3], rep[R_U4]
             )
+            bad_column = -1
             if k % cfg.output_every == 0 and n_rows < rows.shape[0]:
                 _log(rows[n_rows], t, xm, rep, F1, F2, F3, F4)
-                n_rows += 1
+                bad_column = _finite_row(rows[n_rows])
+                if bad_column < 0:
+                    n_rows += 1
             if st_first == FL_OK:
                 f_min = min(min(F1, F2), min(F3, F4))
                 dist = _accumulate(metrics, t, dt, x, xm, scr.outs, rho, f_min, goal, cfg, last)
@@ -306,6 +394,19 @@ def assemble_driver(classes: tuple[type, ...]) -> Any:
                         if code != 0:
                             status, reason, value, t_reason = _IMPLAUSIBLE, code, val, t
                 # stops
+                code, val = _diverged(xm, cfg)
+                if code != 0:
+                    stop, stop_value, t_stop = code, val, t
+                    if status in (_COMPLETED, _IMPLAUSIBLE):
+                        status, reason, value, t_reason = _DIVERGED, stop, stop_value, t_stop
+                    done = True
+                    break
+                if bad_column >= 0:
+                    stop, stop_value, t_stop = _R_NOT_FINITE_OUTPUT, float(bad_column), t
+                    if status in (_COMPLETED, _IMPLAUSIBLE):
+                        status, reason, value, t_reason = _DIVERGED, stop, stop_value, t_stop
+                    done = True
+                    break
                 best = min(best, dist)
                 if cfg.progress_window_steps > 0 and k > 0 and k % cfg.progress_window_steps == 0:
                     if (
@@ -315,6 +416,7 @@ def assemble_driver(classes: tuple[type, ...]) -> Any:
                         stop, stop_value, t_stop = _R_NO_PROGRESS, dist, t
                         if status == _COMPLETED:
                             status, reason, value, t_reason = _TRAPPED, stop, stop_value, t_stop
+                        done = True
                         break
                     best_at_window = best
                 if last and cfg.progress_window_steps > 0 and status == _COMPLETED:
@@ -325,8 +427,10 @@ def assemble_driver(classes: tuple[type, ...]) -> Any:
                 stop, stop_value, t_stop = int(rep[R_FAIL_STATUS]), rep[R_FAIL_VALUE], t
                 if status == _COMPLETED:
                     status, reason, value, t_reason = _SINGULAR, stop, stop_value, t_stop
+                done = True
                 break
             if last:
+                done = True
                 break
             finite = True
             for i in range(n):
@@ -337,23 +441,43 @@ def assemble_driver(classes: tuple[type, ...]) -> Any:
                 t = (k + 1) * dt
                 stop = _R_NOT_FINITE if not finite else _R_TOO_FAR
                 stop_value, t_stop = far, t
-                if status == _COMPLETED:
+                if status in (_COMPLETED, _IMPLAUSIBLE):
                     status, reason, value, t_reason = _DIVERGED, stop, stop_value, t_stop
+                done = True
                 break
             metrics[G.M_PATH] += _norm3(xn[0] - x[0], xn[1] - x[1], xn[2] - x[2])
             for i in range(n):
                 x[i] = xn[i]
             k += 1
+            t = k * dt
         keep_alive_now(buf)
-        return n_rows, status, t, n_scans, reason, value, t_reason, stop, stop_value, t_stop
+        c[C_K], c[C_STATUS], c[C_REASON], c[C_VALUE], c[C_T_REASON] = (
+            k,
+            status,
+            reason,
+            value,
+            t_reason,
+        )
+        c[C_STOP], c[C_STOP_VALUE], c[C_T_STOP] = stop, stop_value, t_stop
+        c[C_N_ROWS], c[C_N_SCANS], c[C_BEST], c[C_BEST_AT_WINDOW] = (
+            n_rows,
+            n_scans,
+            best,
+            best_at_window,
+        )
+        c[C_T] = t
+        c[C_DONE] = 1.0 if done else 0.0
+        return done
 
     return run
 
 
 @njit(cache=True, error_model="numpy")
-def run_loop(spec, x0, scr, out, rng) -> tuple:
-    """Integrate the closed loop of ``spec`` (a ``RunSpec``) from ``x0`` (14,) for
-    ``spec.config.n_steps`` RK4 steps with the scratch ``scr``, the outputs ``out``
-    (``Outputs``) and the run's own random generator ``rng`` (the laser's noise; kept out of
-    the records the loop passes at every stage). Returns the fields of ``RunEnd``."""
-    return drive(spec, x0, scr, out, rng)
+def run_loop(spec, scr, out, rng, carry, k_stop) -> bool:
+    """Integrate the closed loop of ``spec`` (a ``RunSpec``) from the loop state ``carry``
+    (``new_carry``) up to step ``k_stop`` (exclusive; at most ``spec.config.n_steps``, the
+    last) with the scratch ``scr``, the outputs ``out`` (``Outputs``) and the run's own
+    random generator ``rng`` (the laser's noise; kept out of the records the loop passes at
+    every stage). ``carry`` is updated in place, so a run goes on where a call left it (the
+    loop runs in chunks that Python can interrupt). Returns whether the run has ended."""
+    return drive(spec, scr, out, rng, carry, k_stop)

@@ -36,17 +36,21 @@ def compute_metrics(
     ``acc`` the loop accumulators (``signals.M_*``), ``rows`` the stored rows, ``end`` the
     loop's ``RunEnd``, ``goal`` the scenario's goal pose, ``tol_m`` goal tolerance (m).
     Missing values are None, everywhere: ``min_clearance_m`` without obstacles, the times
-    never reached. Final errors are measured against the goal at the last stored row.
+    never reached; the final errors and the yaw rate when no row was stored. Final errors are
+    measured against the goal at the last stored row.
     """
     goal_p = np.asarray(goal.position_m, dtype=float)
-    last = rows[-1]
-    pos_err = float(np.linalg.norm(last[_POS] - goal_p))
-    yaw_err = abs(wrap_angle(last[_PSI] - goal.yaw_rad))
+    pos_err = yaw_err = max_yaw_rate = None  # no stored row: a run stopped at its start
+    if rows.shape[0]:
+        last = rows[-1]
+        pos_err = float(np.linalg.norm(last[_POS] - goal_p))
+        yaw_err = float(abs(wrap_angle(last[_PSI] - goal.yaw_rad)))
+        max_yaw_rate = float(np.max(np.abs(rows[:, _YAW_RATE])))
     steps = max(acc[G.M_STEPS], 1.0)
     duration = max(end.t_end_s, 1e-12)
     return {
         "final_position_error_m": pos_err,
-        "final_yaw_error_rad": float(yaw_err),
+        "final_yaw_error_rad": yaw_err,
         "time_to_goal_s": _nan_to_none(acc[G.M_T_GOAL]),
         "yaw_settle_time_s": _nan_to_none(acc[G.M_T_YAW]),
         "min_clearance_m": _finite_or_none(acc[G.M_MIN_RHO]),
@@ -65,5 +69,5 @@ def compute_metrics(
         "status_reason": describe_reason(end.reason, end.value, end.t_reason_s),
         "stopped_by": describe_reason(end.stop, end.stop_value, end.t_stop_s),
         "jerk_rms_mps3": math.sqrt(acc[G.M_JERK_SQ] / duration),
-        "max_abs_yaw_rate_radps": float(np.max(np.abs(rows[:, _YAW_RATE]))),
+        "max_abs_yaw_rate_radps": max_yaw_rate,
     }

@@ -117,7 +117,18 @@ def json_safe(value: Any) -> Any:
 def atomic_write(path: Path, write: Any, binary: bool = False) -> Path:
     """Write ``path`` through ``write(file)`` on a temporary file in the same folder, then
     rename: readers never see a half-written file. Returns the path. (SI units are the
-    caller's business.)"""
+    caller's business.) A symbolic link is followed (its target is written); a path that is
+    a folder, a device, a FIFO or a socket is refused with ``InputError``, never replaced."""
+    from quadfield.errors import InputError
+    from quadfield.io.outputs import is_regular_target
+
+    path = Path(path)
+    if path.is_symlink():
+        path = Path(os.path.realpath(path))
+    if not is_regular_target(path):
+        raise InputError(
+            str(path), None, "is not a regular file (a folder, a device or a FIFO): give a file path"
+        )
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:

@@ -2,14 +2,31 @@
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 from quadfield.scenario.schema import Scenario
+from quadfield.sim import driver as D
 from quadfield.sim.compile import compile_run
-from quadfield.sim.driver import RunEnd, run_loop
+from quadfield.sim.driver import RunEnd, end_of, new_carry, run_loop
 from quadfield.sim.metrics import compute_metrics
 from quadfield.sim.result import Result, ScanLog
-from quadfield.sim.status import Plant
+from quadfield.sim.status import Plant, Reason, Status
+
+FIRST_CHUNK_STEPS = 256
+"""Steps in the first chunk of a run; later chunks grow until one takes ``CHUNK_S``."""
+CHUNK_S = 0.05
+"""Wall time a chunk of the compiled loop aims at (s): how soon Ctrl-C is honoured."""
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """A run stopped by Ctrl-C (SIGINT). ``result`` is what was computed up to then: its
+    status is ``interrupted`` (unless an earlier event decided it) and ``stopped_by`` says
+    when. A ``KeyboardInterrupt``, so a script that does not catch it stops as usual."""
+
+    def __init__(self, result: Result) -> None:
+        super().__init__(f"interrupted at t = {result.metrics['end_time_s']:.3f} s")
+        self.result = result
 
 
 def simulate(scenario: Scenario, plant: Plant | str = Plant.MODEL) -> Result:
@@ -18,13 +35,39 @@ def simulate(scenario: Scenario, plant: Plant | str = Plant.MODEL) -> Result:
     ``plant``: "model" (eq. 4 driven by the feedback-linearizing controller) or "chain" (the
     ideal integrator chains x^(4) = v, psi'' = v4 of the report's fig. 6). Both use the same
     guidance law. Only output steps are stored (every ``output_dt_s``, in s; rows (n, 25) in
-    SI units, see ``Result``). A scenario derived
-    without validation (``model_copy``, ``model_construct``) is validated first and refused
-    with the message ``load_scenario`` gives (``InputError``).
+    SI units, see ``Result``). A scenario derived without validation (``model_copy``,
+    ``model_construct``) is validated first and refused with the message ``load_scenario``
+    gives (``InputError``). Ctrl-C stops the run within about ``CHUNK_S`` and raises
+    ``RunInterrupted`` holding the partial Result.
     """
     run = compile_run(scenario, plant)
-    end = RunEnd(*run_loop(run.spec, run.x0, run.scratch, run.outputs, run.rng))
-    return result_of(run, end)
+    carry = new_carry(run.x0, run.outputs.metrics)
+    last_step = run.spec.config.n_steps
+    chunk = FIRST_CHUNK_STEPS
+    try:
+        while carry[D.C_DONE] == 0.0:
+            began = time.perf_counter()
+            run_loop(
+                run.spec, run.scratch, run.outputs, run.rng, carry,
+                min(int(carry[D.C_K]) + chunk, last_step + 1),
+            )  # fmt: skip
+            if time.perf_counter() - began < CHUNK_S:
+                chunk *= 2
+    except KeyboardInterrupt:
+        # the compiled loop updates ``carry`` in place: whatever it completed is consistent
+        _mark_interrupted(carry)
+        raise RunInterrupted(result_of(run, end_of(carry))) from None
+    return result_of(run, end_of(carry))
+
+
+def _mark_interrupted(carry: Any) -> None:
+    """End the loop state ``carry`` as interrupted at its last state's time."""
+    t = carry[D.C_T]
+    carry[D.C_DONE] = 1.0
+    carry[D.C_STOP], carry[D.C_STOP_VALUE], carry[D.C_T_STOP] = Reason.INTERRUPTED, t, t
+    if carry[D.C_STATUS] == Status.COMPLETED:
+        carry[D.C_STATUS] = Status.INTERRUPTED
+        carry[D.C_REASON], carry[D.C_VALUE], carry[D.C_T_REASON] = Reason.INTERRUPTED, t, t
 
 
 def result_of(run: Any, end: RunEnd) -> Result:

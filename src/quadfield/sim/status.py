@@ -2,14 +2,18 @@
 
 The loop decides both. The first event decides the status: a run that collides and then
 diverges ends ``collided``, and ``stopped_by`` says what stopped it. A collision or an
-implausible state flags the run and it goes on; a singularity, a divergence or a lack of
-progress stops it.
+implausible state flags the run and it goes on; a singularity, a divergence (the position
+beyond ``limits.divergence_m``, any state ``DIVERGENCE_FACTOR`` times beyond its
+plausibility limit, or a non-finite number), a lack of progress or an interruption stops
+it. Every stored row is finite: a row that is not is not stored, and the run stops there.
 """
 
 from __future__ import annotations
 
 import math
 from enum import IntEnum, StrEnum
+
+from quadfield.sim.signals import TRAJECTORY_COLUMNS
 
 
 class Status(IntEnum):
@@ -28,7 +32,10 @@ class Status(IntEnum):
     circle, an oscillation; stopped), or came to rest away from it at the end."""
     IMPLAUSIBLE = 5
     """The vehicle left physical plausibility (speed, tilt, thrust or body rate beyond the
-    scenario's ``[limits]``) before any collision; the run goes on, flagged."""
+    scenario's ``[limits]``) before any collision; the run goes on, flagged (and stops,
+    diverged, if it goes ``DIVERGENCE_FACTOR`` times beyond)."""
+    INTERRUPTED = 6
+    """Stopped on request (Ctrl-C) before its duration, with nothing else decided before."""
 
     @property
     def label(self) -> str:
@@ -75,6 +82,25 @@ class Reason(IntEnum):
     """Came to rest away from the goal at the end (value: distance to the goal, m)."""
     COLLISION = 12
     """The bounding sphere touched an obstacle (value: rho, m)."""
+    SPEED_DIVERGED = 13
+    """The speed passed ``DIVERGENCE_FACTOR`` times ``limits.max_speed_mps`` (m/s)."""
+    TILT_DIVERGED = 14
+    """|roll| or |pitch| passed ``DIVERGENCE_FACTOR`` times ``limits.max_tilt_rad`` (rad)."""
+    THRUST_DIVERGED = 15
+    """|U1| passed ``DIVERGENCE_FACTOR`` times ``limits.max_thrust_N`` (N)."""
+    RATE_DIVERGED = 16
+    """A body rate passed ``DIVERGENCE_FACTOR`` times ``limits.max_rate_radps`` (rad/s)."""
+    INTERRUPTED = 17
+    """Stopped on request (Ctrl-C; value: the time reached, s)."""
+    NOT_FINITE_OUTPUT = 18
+    """A stored signal (an input, a rotor force) became NaN or infinite; the row was not
+    stored (value: the column index)."""
+
+
+DIVERGENCE_FACTOR = 1000.0
+"""A state this many times beyond its plausibility limit (speed, tilt, thrust, body rate;
+the larger of the scenario's limit and its default) has diverged: the run stops there,
+before the numbers overflow."""
 
 
 _REASON_TEXT = {
@@ -91,6 +117,12 @@ _REASON_TEXT = {
     "{v:.4g} m from it",
     Reason.STOPPED_AWAY: "came to rest {v:.4g} m from the goal",
     Reason.COLLISION: "the bounding sphere touched an obstacle (rho = {v:.4g} m)",
+    Reason.SPEED_DIVERGED: "speed {v:.4g} m/s, past its divergence bound (design §12)",
+    Reason.TILT_DIVERGED: "tilt {v:.4g} rad, past its divergence bound (design §12)",
+    Reason.THRUST_DIVERGED: "thrust {v:.4g} N, past its divergence bound (design §12)",
+    Reason.RATE_DIVERGED: "body rate {v:.4g} rad/s, past its divergence bound (design §12)",
+    Reason.INTERRUPTED: "interrupted",
+    Reason.NOT_FINITE_OUTPUT: "the signal {name} became non-finite (that row is not stored)",
 }
 
 
@@ -98,6 +130,9 @@ def describe_reason(reason: int, value: float, t_s: float) -> str | None:
     """One line for a stop reason with its value and time (s); None for ``Reason.NONE``."""
     if reason == Reason.NONE:
         return None
-    text = _REASON_TEXT[Reason(reason)].format(v=value)
+    name = ""
+    if reason == Reason.NOT_FINITE_OUTPUT and 0 <= value < len(TRAJECTORY_COLUMNS):
+        name = TRAJECTORY_COLUMNS[int(value)]
+    text = _REASON_TEXT[Reason(reason)].format(v=value, name=name)
     when = f"t = {t_s:.3f} s" if math.isfinite(t_s) else "the end"
     return f"{text} at {when}"
