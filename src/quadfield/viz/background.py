@@ -12,7 +12,9 @@ Worker and drawer live only as long as the process that forked them (``tie_to_pa
 Linux the kernel kills each of them the moment its parent ends (``PR_SET_PDEATHSIG``), however
 it ends (SIGKILL included); everywhere, each also checks every ``POLL_S`` that its parent is
 still the one that forked it, and ``figures.save`` checks once more before it renames a
-figure into place, so a run that has ended never gets a figure written after it.
+figure into place, so a run that has ended never gets a figure written after it. (The death
+signal follows the thread that forked: make the FigureWorker on the thread that lives as long
+as the run, as ``quadfield run`` does on its main thread.)
 """
 
 from __future__ import annotations

@@ -31,7 +31,7 @@ from quadfield.sim.signals import TRAJECTORY_COLUMNS
 
 SHOWN_CHARS = 80
 """Longest name or title drawn in a figure (characters); longer ones are cut with "…"."""
-PLAIN_TEXT = {"text.parse_math": False, "text.usetex": False}
+PLAIN_TEXT: dict[Any, Any] = {"text.parse_math": False, "text.usetex": False}
 """The matplotlib settings every figure is built under: text is drawn as typed."""
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -140,10 +140,11 @@ def check_int(where: str, key: str, value: Any, low: int, high: int | None = Non
     """``value`` if it is an integer (not a bool) in [low, high]; InputError else."""
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
         raise InputError(where, key, f"expected an integer, got {_kind(value)}")
-    if value < low or (high is not None and value > high):
+    number = int(value)
+    if number < low or (high is not None and number > high):
         bounds = f">= {low}" if high is None else f"in [{low}, {high}]"
-        raise InputError(where, key, f"must be {bounds}, got {shown(str(value))}")
-    return int(value)
+        raise InputError(where, key, f"must be {bounds}, got {shown(str(number))}")
+    return number
 
 
 def check_real(where: str, key: str, value: Any, *, positive: bool = False) -> float:
