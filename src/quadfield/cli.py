@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import math
 import os
 import sys
 import tomllib
@@ -341,7 +342,7 @@ def world(
         str | None,
         typer.Argument(help="A generator (omit to list them) or a RotorPy JSON world file."),
     ] = None,
-    seed: Annotated[int, typer.Option(help="Seed of the generator.")] = 0,
+    seed: Annotated[int | None, typer.Option(help="Seed of the generator (default 0).")] = None,
     param: Annotated[
         list[str] | None,
         typer.Option(
@@ -391,7 +392,12 @@ def world(
 
 
 def _world(
-    name: str, seed: int, params: list[str], start: str | None, goal: str | None, duration: float
+    name: str,
+    seed: int | None,
+    params: list[str],
+    start: str | None,
+    goal: str | None,
+    duration: float,
 ) -> None:
     from quadfield.scenario import toml_writer
     from quadfield.scenario.loader import parse_value, scenario_from_dict
@@ -405,10 +411,20 @@ def _world(
                 raise InputError("--param", None, f"'{item}' is not key=value")
             overrides[key.strip()] = parse_value(text.strip())
         if name.endswith(".json"):
+            given = [o for o, v in (("--param", params), ("--seed", seed)) if v not in (None, [])]
+            if given:
+                what = " and ".join(given) + (" are" if len(given) > 1 else " is a")
+                raise InputError(
+                    f"world '{name}'",
+                    None,
+                    f"{what} generator option{'s' if len(given) > 1 else ''}: a RotorPy world "
+                    f"file takes only --start, --goal and --duration",
+                )
             data = _rotorpy_scenario(Path(name), start, goal, duration)
         else:
             data = generators.world_to_scenario_dict(
-                generators.generate(name, seed, **overrides), duration_s=duration
+                generators.generate(name, 0 if seed is None else seed, **overrides),
+                duration_s=duration,
             )
             for key, given in (("start", start), ("goal", goal)):
                 if given is not None:
@@ -426,13 +442,20 @@ def _vector(text: str, where: str) -> list[float]:
     from quadfield.scenario.loader import parse_value
 
     value = parse_value(text)
+    problem = f"'{text}' is not a position [x, y, z] in m"
     if not (
         isinstance(value, list)
         and len(value) == 3
-        and all(isinstance(v, int | float) for v in value)
+        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
     ):
-        raise InputError(where, None, f"'{text}' is not a position [x, y, z] in m")
-    return [float(v) for v in value]
+        raise InputError(where, None, problem)
+    try:
+        position = [float(v) for v in value]
+    except OverflowError:
+        raise InputError(where, None, f"{problem}: a coordinate is too large") from None
+    if not all(math.isfinite(v) for v in position):
+        raise InputError(where, None, f"{problem}: coordinates must be finite")
+    return position
 
 
 def _rotorpy_scenario(path: Path, start: str | None, goal: str | None, duration: float) -> dict:
