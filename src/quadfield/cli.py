@@ -194,7 +194,7 @@ def _fly_and_write(
 
     interrupted, figure_error = False, None
     try:
-        result = simulate(sc, plant)
+        result = _simulate_with_progress(sc, plant, simulate)
     except RunInterrupted as exc:
         if not exc.result.rows.shape[0]:
             raise KeyboardInterrupt from None
@@ -217,6 +217,25 @@ def _fly_and_write(
     unit.commit({"scenario": sc.name, "plant": str(plant), "status": result.metrics["status"]})
     names = [path.name for path in written] + [MANIFEST]
     return result, names, interrupted, figure_error
+
+
+def _simulate_with_progress(sc: Any, plant: str, simulate: Any) -> Any:
+    """``simulate(sc, plant)`` with a progress bar on a terminal (simulated time over the
+    duration, s); none when standard error is not a terminal."""
+    if not err_console.is_terminal:
+        return simulate(sc, plant)
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(
+        TextColumn("[bold]flying"),
+        BarColumn(),
+        TextColumn("{task.completed:.1f} / {task.total:g} s"),
+        TimeElapsedColumn(),
+        console=err_console,
+        transient=True,
+    ) as bar:
+        task = bar.add_task("flying", total=sc.duration_s)
+        return simulate(sc, plant, lambda t: bar.update(task, completed=t))
 
 
 def _write_failure(exc: OSError, out: Path) -> str:

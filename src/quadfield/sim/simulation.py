@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Any
 
 from quadfield.scenario.schema import Scenario
@@ -29,7 +30,11 @@ class RunInterrupted(KeyboardInterrupt):
         self.result = result
 
 
-def simulate(scenario: Scenario, plant: Plant | str = Plant.MODEL) -> Result:
+def simulate(
+    scenario: Scenario,
+    plant: Plant | str = Plant.MODEL,
+    progress: Callable[[float], None] | None = None,
+) -> Result:
     """Run ``scenario`` on ``plant`` and return its Result.
 
     ``plant``: "model" (eq. 4 driven by the feedback-linearizing controller) or "chain" (the
@@ -38,7 +43,8 @@ def simulate(scenario: Scenario, plant: Plant | str = Plant.MODEL) -> Result:
     SI units, see ``Result``). A scenario derived without validation (``model_copy``,
     ``model_construct``) is validated first and refused with the message ``load_scenario``
     gives (``InputError``). Ctrl-C stops the run within about ``CHUNK_S`` and raises
-    ``RunInterrupted`` holding the partial Result.
+    ``RunInterrupted`` holding the partial Result. ``progress``, if given, is called with the
+    simulated time reached (s) after every chunk.
     """
     run = compile_run(scenario, plant)
     carry = new_carry(run.x0, run.outputs.metrics)
@@ -53,6 +59,8 @@ def simulate(scenario: Scenario, plant: Plant | str = Plant.MODEL) -> Result:
             )  # fmt: skip
             if time.perf_counter() - began < CHUNK_S:
                 chunk *= 2
+            if progress is not None:
+                progress(float(carry[D.C_T]))
     except KeyboardInterrupt:
         # the compiled loop updates ``carry`` in place: whatever it completed is consistent
         _mark_interrupted(carry)
