@@ -814,8 +814,8 @@ def run_figures(
     """The figures of one run as (file name, plotting function, cost) in the order written:
     xy, xz/yz and outputs; with laser scans also scans, scan_polar and clearance; with
     ``view_3d`` the 3D view last. ``cost`` is a figure's drawing and encoding time in units of
-    about 25 ms (measured on a 2-core machine, CPU time of each), for sharing the figures
-    between drawers."""
+    about 25 ms (measured on a 2-core machine, CPU time of each; it grows with the obstacles
+    past a few hundred), for sharing the figures between drawers."""
     result = check_result("run_figures", result)
     view_3d = check_bool("run_figures", "view_3d", view_3d)
     return _run_figures(result, view_3d)
@@ -824,21 +824,24 @@ def run_figures(
 def _run_figures(
     result: Result, view_3d: bool
 ) -> list[tuple[str, Callable[[Result], Figure], int]]:
+    n = len(result.world[0]) if result.world is not None else len(result.scenario.obstacles)
+    plane = n // 170  # outlines: about 4 ms a panel per 100 obstacles past the budget
     figures: list[tuple[str, Callable[[Result], Figure], int]] = [
-        ("xy.png", plot_xy, 4),
-        ("xz_yz.png", plot_xz_yz, 6),
+        ("xy.png", plot_xy, 4 + plane),
+        ("xz_yz.png", plot_xz_yz, 6 + 2 * plane),
         ("outputs.png", plot_outputs, 6),
     ]
     if result.scans is not None and len(result.scans.t):
         figures += [
-            ("scans.png", plot_scans_xy, 6),
+            ("scans.png", plot_scans_xy, 6 + plane),
             ("scan_polar.png", plot_scan_polar, 3),
             ("clearance.png", plot_clearance, 3),
         ]
     if view_3d:
-        from quadfield.viz.view3d import plot_3d
+        from quadfield.viz.view3d import MAX_3D_FACES, plot_3d
 
-        figures.append((VIEW_3D_FIGURE, plot_3d, 3))
+        faces = min(288 * n, MAX_3D_FACES)  # about 25 ms per 1 000 faces
+        figures.append((VIEW_3D_FIGURE, plot_3d, 3 + faces // 1000))
     return figures
 
 

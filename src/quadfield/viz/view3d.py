@@ -301,10 +301,10 @@ def _inside(points: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray
     return np.all((points >= low) & (points <= high), axis=1)
 
 
-MAX_3D_FACES = 150_000
+MAX_3D_FACES = 80_000
 """Most obstacle faces one 3D view draws (a sphere has 288, a box 6): past it, only the
 obstacles nearest the path are drawn, as many as fit, and the title says how many of how
-many. Matplotlib sorts and draws the faces of a 3D view; 150 000 take about 2 s."""
+many. Matplotlib sorts and draws the faces of a 3D view; 80 000 take about 1.5 s."""
 
 
 def _faces(pieces: list[Surface]) -> list[np.ndarray]:
