@@ -19,7 +19,7 @@ _jit_cache.configure()  # before any kernel is defined
 if TYPE_CHECKING:
     from quadfield.errors import InputError
     from quadfield.scenario import Scenario, builtin_names, load_scenario, scenario_to_toml
-    from quadfield.sim import Result, read_csv, simulate
+    from quadfield.sim import Result, RunInterrupted, read_csv, simulate
     from quadfield.vehicles import VehicleParams, load_preset
     from quadfield.viz.figures import (
         plot_clearance,
@@ -48,6 +48,7 @@ _HOMES = {
     "load_scenario": "quadfield.scenario",
     "scenario_to_toml": "quadfield.scenario",
     "Result": "quadfield.sim",
+    "RunInterrupted": "quadfield.sim",
     "read_csv": "quadfield.sim",
     "simulate": "quadfield.sim",
     "VehicleParams": "quadfield.vehicles",
@@ -98,6 +99,7 @@ def __dir__() -> list[str]:
 __all__ = [
     "InputError",
     "Result",
+    "RunInterrupted",
     "Scenario",
     "VehicleParams",
     "__version__",

@@ -8,14 +8,15 @@ from quadfield._lazy import lazy_exports
 
 if TYPE_CHECKING:
     from quadfield.sim.result import Result, read_csv
-    from quadfield.sim.simulation import simulate
+    from quadfield.sim.simulation import RunInterrupted, simulate
 
-__all__ = ["Result", "read_csv", "simulate"]
+__all__ = ["Result", "RunInterrupted", "read_csv", "simulate"]
 __getattr__, __dir__ = lazy_exports(
     globals(),
     {
         "Result": "quadfield.sim.result",
         "read_csv": "quadfield.sim.result",
+        "RunInterrupted": "quadfield.sim.simulation",
         "simulate": "quadfield.sim.simulation",
     },
 )

@@ -288,7 +288,8 @@ def end_of(carry: np.ndarray) -> RunEnd:
 
 def drive(spec, scr, out, rng, carry, k_stop) -> bool:
     """The loop of ``run_loop`` for the stages of ``spec`` (assembled once per combination of
-    stage records; compiled as one function). Returns whether the run has ended."""
+    stage records; compiled as one function), on the loop state ``carry`` (C_X + 14,) (SI).
+    Returns whether the run has ended."""
     return assemble_driver(stage_classes(spec))(spec, scr, out, rng, carry, k_stop)
 
 
@@ -475,7 +476,7 @@ def assemble_driver(classes: tuple[type, ...]) -> Any:
 @njit(cache=True, error_model="numpy")
 def run_loop(spec, scr, out, rng, carry, k_stop) -> bool:
     """Integrate the closed loop of ``spec`` (a ``RunSpec``) from the loop state ``carry``
-    (``new_carry``) up to step ``k_stop`` (exclusive; at most ``spec.config.n_steps``, the
+    (C_X + 14,) (``new_carry``; times in s, the state in SI) up to step ``k_stop`` (exclusive; at most ``spec.config.n_steps``, the
     last) with the scratch ``scr``, the outputs ``out`` (``Outputs``) and the run's own
     random generator ``rng`` (the laser's noise; kept out of the records the loop passes at
     every stage). ``carry`` is updated in place, so a run goes on where a call left it (the
