@@ -72,8 +72,10 @@ WEIGHTS = {
     "integrity": 12,
 }
 """Relative share of each input class among the generated cases."""
-COLUMNS = ("accepted", "refused", *drivers.FAILURES, "expectation")
+COLUMNS = ("accepted", "refused", "skipped", *drivers.FAILURES, "expectation")
 FAILED = (*drivers.FAILURES, "expectation")
+"""Failures: the suite's, a corpus expectation missed, and "harness" (the campaign itself
+could not run a case: a defect of the fuzz suite, not of quadfield)."""
 EXAMPLES_PER_FAILURE = 3
 
 
@@ -133,7 +135,10 @@ def run_all(
                 if i is None:
                     return
                 t0 = time.monotonic()
-                found = worker.run(cases[i])
+                try:
+                    found = worker.run(cases[i])
+                except Exception as exc:  # the campaign's own fault: counted apart
+                    found = drivers.verdict("harness", f"{type(exc).__name__}: {exc}")
                 results[i] = (cases[i], found, time.monotonic() - t0)
                 with lock:
                     done[0] += 1

@@ -16,9 +16,11 @@ Routes:
 Every case runs in a worker process (:class:`Worker`) under a time limit (a hang is a failure)
 and a memory limit, so one bad input can neither stop nor starve the suite.
 
-Outcomes: ``accepted``, ``refused`` (cleanly), and the failures ``traceback``, ``nonfinite``,
-``hang``, ``integrity``, ``message`` (too long, several lines, raw control characters) and
-``exit`` (wrong exit code, extra output, a warning).
+Outcomes: ``accepted``, ``refused`` (cleanly), ``skipped`` (an argument too long for any
+process: only the in-process command line takes it), the failures ``traceback``,
+``nonfinite``, ``hang``, ``integrity``, ``message`` (too long, several lines, raw control
+characters, an unfilled placeholder) and ``exit`` (wrong exit code, extra output, a warning),
+and ``harness`` (the suite itself failed to run the case).
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ import json
 import math
 import multiprocessing
 import os
+import pickle
 import resource
 import shutil
 import subprocess
@@ -46,10 +49,23 @@ if str(HERE) not in sys.path:
 import hostile  # noqa: E402
 import oracle  # noqa: E402
 
-OUTCOMES = ("accepted", "refused", "traceback", "nonfinite", "hang", "integrity", "message", "exit")
-FAILURES = ("traceback", "nonfinite", "hang", "integrity", "message", "exit")
+OUTCOMES = (
+    "accepted",
+    "refused",
+    "skipped",
+    "traceback",
+    "nonfinite",
+    "hang",
+    "integrity",
+    "message",
+    "exit",
+    "harness",
+)
+FAILURES = ("traceback", "nonfinite", "hang", "integrity", "message", "exit", "harness")
 MEMORY_LIMIT_BYTES = 6 * 2**30
 """Address space allowed to a worker or a command (bytes)."""
+ARGUMENT_MAX = 131_072
+"""Longest single argument a process can be given on Linux (bytes, MAX_ARG_STRLEN)."""
 CSV_RELATIVE = 1e-9
 """trajectory.csv keeps 10 significant digits: positions read back within 1e-9 relative."""
 
@@ -399,6 +415,10 @@ def run_cli_case(case: hostile.Case, folder: Path, timeout_s: float) -> dict[str
     if not case.subprocess and in_process_cli():
         code, out, err = run_cli_inprocess(argv)
         how = "in-process"
+    elif any(len(a.encode("utf-8", "surrogatepass")) >= ARGUMENT_MAX for a in argv):
+        return verdict(
+            "skipped", "an argument past the system's limit for a process", how="subprocess"
+        )
     else:
         done = run_cli_subprocess(argv, timeout_s)
         if done is None:
@@ -446,7 +466,7 @@ def run_case(case: hostile.Case, timeout_s: float = 60.0) -> dict[str, Any]:
                 )
         return found
     except Exception as exc:
-        return verdict("traceback", f"fuzz driver: {type(exc).__name__}: {exc}")
+        return verdict("harness", f"fuzz driver: {type(exc).__name__}: {exc}")
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 
@@ -457,12 +477,12 @@ def _serve(conn: Any) -> None:
     os.environ.setdefault("MPLBACKEND", "Agg")
     while True:
         try:
-            item = conn.recv()
+            item = conn.recv_bytes()
         except EOFError:
             return
-        if item is None:
+        if item == b"":
             return
-        case, timeout_s = item
+        case, timeout_s = pickle.loads(item)
         conn.send(run_case(case, timeout_s))
 
 
@@ -490,11 +510,17 @@ class Worker:
         """The verdict on ``case``; ``hang`` when it ran past the time limit (s), ``traceback``
         when it killed the worker (memory, a signal)."""
         limit = timeout_s or self.timeout_s
+        depth = sys.getrecursionlimit()
+        sys.setrecursionlimit(max(depth, 50_000))  # values nested thousands deep pickle too
         try:
-            self._conn.send((case, limit))
+            payload = pickle.dumps((case, limit))
+        finally:
+            sys.setrecursionlimit(depth)
+        try:
+            self._conn.send_bytes(payload)
         except (BrokenPipeError, OSError):
             self._restart()
-            self._conn.send((case, limit))
+            self._conn.send_bytes(payload)
         if self._conn.poll(limit + 15.0):
             try:
                 return self._conn.recv()
@@ -517,7 +543,7 @@ class Worker:
     def close(self) -> None:
         """Stop the worker."""
         with contextlib.suppress(Exception):
-            self._conn.send(None)
+            self._conn.send_bytes(b"")
         self._proc.join(5)
         if self._proc.is_alive():
             self._proc.kill()

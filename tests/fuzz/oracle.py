@@ -220,12 +220,32 @@ def integrity_violations(
     picked = list(range(0, rows.shape[0], step))
     if rows.shape[0] - 1 not in picked:
         picked.append(rows.shape[0] - 1)
-    for i in picked:
+    picked_rows = rows[picked]
+    finite = np.all(np.isfinite(picked_rows), axis=1)
+    slacks = tolerance_m + relative * np.max(
+        np.abs(np.where(np.isfinite(picked_rows), picked_rows, 0.0)), axis=1
+    )
+    highest = (
+        vehicle_radius_m
+        if clearance is None
+        else max(vehicle_radius_m, float(clearance) + vehicle_radius_m)
+    )
+    # rows that float64 already shows far from an obstacle need no exact decision
+    undecided = [
+        screen_rows(obs, picked_rows, highest + 1e-6)
+        if collided is False or clearance is not None
+        else None
+        for obs in tables
+    ]
+    for k, i in enumerate(picked):
         p = rows[i]
-        if not np.all(np.isfinite(p)):
+        if not finite[k]:
             continue
-        slack = tolerance_m + relative * float(np.max(np.abs(p)))
+        slack = float(slacks[k])
         for j, obs in enumerate(tables):
+            screened = undecided[j]
+            if screened is not None and not screened[k]:
+                continue
             if not collided and closer_than(obs, p, vehicle_radius_m - slack):
                 inside = closer_than(obs, p, -slack)
                 what = "inside" if inside else f"within the vehicle radius {vehicle_radius_m} m of"
@@ -244,12 +264,84 @@ def integrity_violations(
                 return found
     if clearance is None and not collided:
         # obstacles present: the clearance is a finite number unless every one is out of reach
-        near = [j for j, obs in enumerate(tables) if closer_than(obs, rows[0], 1e300) is True]
-        if near and all(np.all(np.isfinite(r)) for r in rows[:1]):
+        reach = [j for j, obs in enumerate(tables) if closer_than(obs, rows[0], 1e300) is True]
+        if reach and all(np.all(np.isfinite(r)) for r in rows[:1]):
             found.append(
-                f"min_clearance_m is missing although obstacle {near[0]} ({_brief(tables[near[0]])}) is within reach"
+                f"min_clearance_m is missing although obstacle {reach[0]} ({_brief(tables[reach[0]])}) is within reach"
             )
     return found
+
+
+SCREEN_MAGNITUDE = 1e100
+"""float64 screening only where every number is below this (m): squares cannot overflow."""
+
+
+def screen_rows(obs: dict[str, Any], rows: np.ndarray, limit: float) -> np.ndarray | None:
+    """For each row (n, 3) (m): False when float64 shows its signed distance to ``obs`` well
+    above ``limit`` (m), True when it may not be; None when float64 cannot be trusted (huge
+    numbers, degenerate or unknown tables) and every row needs the exact decision."""
+    try:
+        values = [float(v) for v in _numbers(obs)]
+    except (TypeError, ValueError, OverflowError):
+        return None
+    scale = max([1.0, *map(abs, values), float(np.max(np.abs(rows))) if rows.size else 0.0])
+    if not all(math.isfinite(v) for v in values) or scale > SCREEN_MAGNITUDE:
+        return None
+    margin = 1e-9 * scale
+    kind = obs.get("type")
+    p = np.asarray(rows, dtype=float)
+    if kind == "sphere":
+        d = np.linalg.norm(p - np.asarray(obs["center_m"], float), axis=1) - float(obs["radius_m"])
+    elif kind == "capsule":
+        a, b = np.asarray(obs["a_m"], float), np.asarray(obs["b_m"], float)
+        ab = b - a
+        den = float(ab @ ab)
+        t = np.zeros(len(p)) if den == 0 else np.clip((p - a) @ ab / den, 0.0, 1.0)
+        d = np.linalg.norm(p - (a + t[:, None] * ab), axis=1) - float(obs["radius_m"])
+    elif kind == "halfspace":
+        n = np.asarray(obs["normal"], float)
+        size = float(np.linalg.norm(n))
+        if size < 1e-100:
+            return None
+        d = (p - np.asarray(obs["point_m"], float)) @ (n / size)
+    elif kind == "box":
+        rpy = obs.get("rotation_rpy_rad") or (0.0, 0.0, float(obs.get("yaw_rad", 0.0) or 0.0))
+        r = np.asarray(rotation(*(float(v) for v in rpy)))
+        q = np.abs((p - np.asarray(obs["center_m"], float)) @ r) - 0.5 * np.asarray(
+            obs["size_m"], float
+        )
+        d = np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+    elif kind == "cylinder":
+        centre = list(obs["center_m"])
+        if len(centre) == 2:
+            centre, axis, length = [*centre, 0.0], [0.0, 0.0, 1.0], None
+        else:
+            axis, length = list(obs.get("axis") or (0.0, 0.0, 1.0)), obs.get("length_m")
+        u = np.asarray(axis, float)
+        size = float(np.linalg.norm(u))
+        if size < 1e-100:
+            return None
+        u = u / size
+        w = p - np.asarray(centre, float)
+        along = w @ u
+        dr = np.linalg.norm(w - along[:, None] * u, axis=1) - float(obs["radius_m"])
+        if length is None:
+            d = dr
+        else:
+            q = np.column_stack([dr, np.abs(along) - 0.5 * float(length)])
+            d = np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+    else:
+        return None
+    return ~(d > limit + margin)
+
+
+def _numbers(obs: dict[str, Any]) -> list[Any]:
+    out: list[Any] = []
+    for key, value in obs.items():
+        if key == "type" or value is None:
+            continue
+        out += list(value) if isinstance(value, list | tuple) else [value]
+    return out
 
 
 def _brief(obs: dict[str, Any]) -> str:

@@ -87,6 +87,27 @@ def test_decimal_distance_matches_float64_at_ordinary_sizes(obs, p):
     assert float(spread) < 1e-12
 
 
+@PROPERTY
+@given(obs=obstacles(), rows=st.lists(POINTS, min_size=1, max_size=8), limit=st.floats(-2, 5))
+def test_float_screening_never_hides_a_close_row(obs, rows, limit):
+    """A row the float64 screen lets pass is one the exact decision finds far enough."""
+    screened = oracle.screen_rows(obs, np.array(rows, dtype=float), limit)
+    assert screened is not None
+    for row, maybe in zip(rows, screened, strict=True):
+        if not maybe:
+            assert oracle.closer_than(obs, row, limit) is False
+
+
+def test_float_screening_declines_huge_numbers():
+    capsule = {
+        "type": "capsule",
+        "a_m": [1.5, -1e154, 7.0],
+        "b_m": [1.5, 1e154, 7.0],
+        "radius_m": 0.5,
+    }
+    assert oracle.screen_rows(capsule, np.zeros((2, 3)), 0.5) is None
+
+
 def test_capsule_of_1e154_across_the_way_contains_its_axis():
     capsule = {
         "type": "capsule",
