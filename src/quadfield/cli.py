@@ -445,9 +445,9 @@ def _world(
                 generators.generate(name, 0 if seed is None else seed, **overrides),
                 duration_s=duration,
             )
-            for key, given in (("start", start), ("goal", goal)):
-                if given is not None:
-                    data[key]["position_m"] = _vector(given, f"--{key}")
+            for key, position in (("start", start), ("goal", goal)):
+                if position is not None:
+                    data[key]["position_m"] = _vector(position, f"--{key}")
         text = toml_writer.dumps(data)
         scenario_from_dict(tomllib.loads(text), f"world '{name}'")  # what is printed must load
     except InputError as exc:

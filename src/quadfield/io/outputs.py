@@ -10,10 +10,9 @@ never a mixture. The next command on the same folder removes the stale staging f
 
 An exclusive lock (``flock``) on the folder and on its staging folder keeps a second command
 off the same ``--out`` while the first runs: it is refused at once with one line.
-``--force`` replaces a previous command's outputs (the files its manifest lists, or files
-named as a command's outputs in a folder written before manifests); any other files found
-there are kept, carried into the new folder as hard links; a folder holding other folders or
-special files is refused.
+``--force`` replaces a previous command's outputs (the files its manifest lists) and the
+files the new command writes; any other files found there are kept, carried into the new
+folder as hard links; a folder holding other folders or special files is refused.
 """
 
 from __future__ import annotations
@@ -38,8 +37,6 @@ from quadfield.errors import InputError
 
 MANIFEST = "manifest.json"
 """The file that lists a folder's outputs (name -> size in bytes and SHA-256)."""
-OUTPUT_SUFFIXES = (".json", ".csv", ".png", ".md", ".html", ".mp4", ".mcap")
-"""Suffixes of the files a command writes (a folder without a manifest: older outputs)."""
 _STAGING = ".quadfield-"
 _RENAME_EXCHANGE = 2
 
@@ -251,23 +248,21 @@ def _describe_files(folder: Path) -> dict[str, dict[str, Any]]:
             continue
         digest = hashlib.sha256()
         with open(entry.path, "rb") as f:
-            for block in iter(lambda f=f: f.read(1 << 20), b""):
+            while block := f.read(1 << 20):
                 digest.update(block)
         files[entry.name] = {"bytes": entry.stat().st_size, "sha256": digest.hexdigest()}
     return files
 
 
 def previous_outputs(out: Path) -> set[str]:
-    """The names of the outputs a previous command left in ``out``: those its manifest
-    lists (and the manifest), or, with no readable manifest, the files named like outputs."""
-    names: set[str] = set()
+    """The names of the outputs a previous command left in ``out``: those its manifest lists
+    (and the manifest); none without a readable manifest (a folder from before manifests:
+    only the files the new command writes are replaced there, the rest is kept)."""
     try:
         listed = json.loads((out / MANIFEST).read_text())["files"]
-        names = {str(name) for name in listed} | {MANIFEST}
+        return {str(name) for name in listed} | {MANIFEST}
     except (OSError, ValueError, KeyError, TypeError):
-        with contextlib.suppress(OSError), os.scandir(out) as it:
-            names = {e.name for e in it if e.name.endswith(OUTPUT_SUFFIXES)}
-    return names
+        return set()
 
 
 def _carry_other_files(out: Path, staging: Path, written: set[str]) -> None:
@@ -342,13 +337,9 @@ def _remove_stale_staging(out: Path) -> None:
 
 
 def _remove_tree(folder: Path) -> None:
-    def ignore(*_: Any) -> None:
-        pass
-
+    """Remove ``folder`` and everything in it, as far as possible (never raises)."""
     if folder.is_dir() and not folder.is_symlink():
-        shutil.rmtree(folder, onexc=ignore) if sys.version_info >= (3, 12) else shutil.rmtree(
-            folder, onerror=ignore
-        )
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def _fsync_folder(folder: Path) -> None:
