@@ -151,7 +151,8 @@ def test_world_bad_input_is_one_line_exit_2(args, needle):
     ("name", "param", "key", "problem"),
     [
         ("poisson_forest", "density_per_m2=nan", "density_per_m2", "finite number (got nan)"),
-        ("poisson_forest", "density_per_m2=1e308", "density_per_m2", "more than 100000"),
+        ("poisson_forest", "density_per_m2=1e308", "density_per_m2", "less than or equal to 1e+12"),
+        ("poisson_forest", "density_per_m2=1e9", "density_per_m2", "more than 100000"),
         ("poisson_forest", "density_per_m2=fast", "density_per_m2", "valid number (got 'fast')"),
         ("poisson_forest", "region_m=[]", "region_m", "expected [[xmin, xmax], [ymin, ymax]]"),
         ("poisson_forest", "region_m=[[0, 1], [2, 1]]", "region_m[1]", "empty"),

@@ -346,7 +346,7 @@ def test_a_value_past_a_bound_is_refused_naming_its_key():
         "limits.divergence_m": 2e7,
         "limits.progress_window_s": 2e7,
         "duration_s": 1.1e7,
-        "rotor_limits.max_force_N": 2e6,
+        "rotor_limits.max_force_N": 2e12,
         "vehicle.mass_kg": 1e-13,
         "vehicle.drag_x": 2e6,
         "vehicle.rotor_speed_sum_rad_s": -2e6,

@@ -32,6 +32,7 @@ from quadfield.world.domain import (
     MAX_ANGLE_RAD,
     MAX_DIRECTION,
     MAX_DIVERGENCE_M,
+    MAX_FORCE_N,
     MAX_RATE,
     MAX_TIME_S,
     MIN_DIRECTION,
@@ -101,7 +102,11 @@ PositiveRate = Annotated[float, Field(strict=True, gt=0, le=MAX_RATE)]
 SampleRate = Annotated[float, Field(strict=True, gt=0, le=MAX_RATE), _at_least(MIN_RATE_HZ)]
 """A sample rate (Hz) in [MIN_RATE_HZ, MAX_RATE]."""
 Signed = Annotated[float, Field(strict=True, ge=-MAX_RATE, le=MAX_RATE)]
-"""A value of any sign within MAX_RATE: a pole's part (rad/s), a force (N)."""
+"""A value of any sign within MAX_RATE: a pole's part (rad/s)."""
+Force = Annotated[float, Field(strict=True, ge=-MAX_FORCE_N, le=MAX_FORCE_N)]
+"""A rotor force (N) within +-MAX_FORCE_N."""
+PositiveForce = Annotated[float, Field(strict=True, gt=0, le=MAX_FORCE_N)]
+"""A positive rotor force (N), at most MAX_FORCE_N."""
 PoleValue = Signed
 Vec3 = tuple[Coordinate, Coordinate, Coordinate]
 Vec2 = tuple[Coordinate, Coordinate]
@@ -290,8 +295,8 @@ class Limits(Strict):
 class RotorLimits(Strict):
     """Rotor forces clamped to [min_force_N, max_force_N] before the plant (N)."""
 
-    min_force_N: Signed = 0.0
-    max_force_N: PositiveRate
+    min_force_N: Force = 0.0
+    max_force_N: PositiveForce
 
 
 class HoldReference(Strict):

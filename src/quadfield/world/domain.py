@@ -27,6 +27,9 @@ the largest ``dt_s``."""
 MAX_RATE = 1e6
 """Largest gain, pole (rad/s), speed (m/s), angular rate (rad/s), force (N), sample rate (Hz)
 and thrust-to-weight ratio: products of a few of them stay far below float64's range."""
+MAX_FORCE_N = 1e12
+"""Largest rotor force of a clamp (N): far above what any run asks of its rotors (the report's
+vehicle asks for about 1e6 N, erratum E2), so a loose clamp stays possible."""
 MIN_RATE_HZ = 1e-6
 """Smallest sample rate (Hz): one scan in about eleven days."""
 MAX_ANGLE_RAD = 100.0

@@ -967,7 +967,11 @@ def describe_generator(name: str) -> str:
 
 
 _DURATION = TypeAdapter(
-    Annotated[float, Field(strict=True, gt=0.0, le=MAX_TIME_S), BeforeValidator(_plain_number)]
+    Annotated[
+        float,
+        Field(strict=True, gt=0.0, le=MAX_TIME_S, allow_inf_nan=False),
+        BeforeValidator(_plain_number),
+    ]
 )
 
 
