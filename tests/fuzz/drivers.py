@@ -496,7 +496,9 @@ class Worker:
 
     def _start(self) -> None:
         self._conn, child = self._context.Pipe()
-        self._proc = self._context.Process(target=_serve, args=(child,), daemon=True)
+        # not a daemon: the commands it runs start figure workers of their own; it ends when the
+        # pipe closes (its parent gone) or on close()
+        self._proc = self._context.Process(target=_serve, args=(child,), daemon=False)
         self._proc.start()
         child.close()
 
