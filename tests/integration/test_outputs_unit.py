@@ -159,7 +159,7 @@ import quadfield
 from quadfield.cli import run_cli
 sets = sys.argv[2:]
 # compile the loop in this process first, so that the interrupt lands in flight
-quadfield.simulate(quadfield.load_scenario("report-sim2", [*sets[1::2], "duration_s=0.1"]))
+quadfield.simulate(quadfield.load_scenario("report-sim2", [*sets[1::2], "duration_s=1"]))
 print("ready", flush=True)
 code = run_cli(["run", "report-sim2", "--out", sys.argv[1], *sets, "--set", "duration_s=3000"])
 sys.stdout.flush()
@@ -172,13 +172,14 @@ def test_ctrl_c_writes_what_was_computed_and_exits_130(tmp_path):
     """SIGINT during a long laser run: the run stops within a chunk, its outputs so far are
     written as one unit with status interrupted, one line, exit code 130."""
     sets = ["--set", 'sensing="laser"', "--set", "laser.horizontal_rays=3000"]
+    sets += ["--set", "output_dt_s=1.0"]  # few rows: the time measured is the stop's
     out = tmp_path / "out"
     proc = subprocess.Popen(
         [sys.executable, "-c", CTRL_C_SCRIPT, str(out), *sets],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(),
     )  # fmt: skip
     assert proc.stdout is not None and proc.stdout.readline() == "ready\n"
-    time.sleep(3.0)  # in flight: a 3000 s laser run lasts minutes
+    time.sleep(3.0)  # in flight: a 3000 s laser run lasts several seconds
     sent = time.monotonic()
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
@@ -192,7 +193,7 @@ def test_ctrl_c_writes_what_was_computed_and_exits_130(tmp_path):
     assert metrics["stopped_by"].startswith("interrupted at t = ")
     assert 0 < metrics["end_time_s"] < 3000
     rows = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
-    assert rows[-1, 0] <= metrics["end_time_s"] and rows.shape[0] > 10
+    assert rows[-1, 0] <= metrics["end_time_s"] < rows[-1, 0] + 1.0 and rows.shape[0] > 10
     assert np.isfinite(np.delete(rows, [18, 24], axis=1)).all()
     assert leftovers(out) == []
 
