@@ -24,9 +24,16 @@ from quadfield.model.dynamics import plant_derivative_trig
 from quadfield.model.frames import attitude_trig
 from quadfield.scenario.schema import Scenario, steps_ratio
 from quadfield.sim import signals as G
-from quadfield.sim.closed_loop import control_tick
+from quadfield.sim.closed_loop import R_UT1, control_tick
 from quadfield.sim.compile import compile_run
-from quadfield.sim.driver import RunEnd, _accumulate, _init_metrics, _plausibility
+from quadfield.sim.driver import (
+    RunEnd,
+    _accumulate,
+    _diverged,
+    _finite_row,
+    _init_metrics,
+    _plausibility,
+)
 from quadfield.sim.integrators import rk4, rk4_work
 from quadfield.sim.result import Result
 from quadfield.sim.stages import KERNELS, LaserSensor, sample
@@ -117,9 +124,12 @@ def simulate_sampled(scenario: Scenario, control_period_s: float) -> Result:
         n_scans += sample(sensor, k * sub, xs, spec, scr, run.outputs, run.rng)
         st, guard, rho, rho_s, U1, U2, U3, U4 = control_tick(spec, ctrl, x, t, period, scr)
         F = forces(spec.allocation, U1, U2, U3, U4)
+        bad_column = -1
         if k % every == 0 and n_rows < rows.shape[0]:
-            _record(rows[n_rows], t, scr.xm, rho, rho_s, U2, U3, U4, F)
-            n_rows += 1
+            _record(rows[n_rows], t, scr.xm, rho, rho_s, U2, U3, U4, F, scr.report[R_UT1])
+            bad_column = _finite_row(rows[n_rows])
+            if bad_column < 0:  # a row that is not finite is not stored
+                n_rows += 1
         if st != FL_OK:
             stop, stop_value, t_stop = Reason(st), guard, t
             if status == Status.COMPLETED:
@@ -134,6 +144,15 @@ def simulate_sampled(scenario: Scenario, control_period_s: float) -> Result:
                 code, val = _plausibility(scr.xm, cfg)
                 if code:
                     status, reason, value, t_reason = Status.IMPLAUSIBLE, Reason(code), val, t
+        code, val = _diverged(scr.xm, cfg)
+        if code or bad_column >= 0:
+            stop, stop_value = (
+                (Reason(code), val) if code else (Reason.NOT_FINITE_OUTPUT, float(bad_column))
+            )
+            t_stop = t
+            if status in (Status.COMPLETED, Status.IMPLAUSIBLE):
+                status, reason, value, t_reason = Status.DIVERGED, stop, stop_value, t
+            break
         if last:
             break
         before = x.copy()
@@ -144,7 +163,7 @@ def simulate_sampled(scenario: Scenario, control_period_s: float) -> Result:
             finite = bool(np.all(np.isfinite(x)))
             stop = Reason.TOO_FAR if finite else Reason.NOT_FINITE
             stop_value, t_stop = far, t
-            if status == Status.COMPLETED:
+            if status in (Status.COMPLETED, Status.IMPLAUSIBLE):
                 status, reason, value, t_reason = Status.DIVERGED, stop, far, t
             break
         metrics[G.M_PATH] += float(np.linalg.norm(x[:3] - before[:3]))
@@ -156,11 +175,11 @@ def simulate_sampled(scenario: Scenario, control_period_s: float) -> Result:
     return result_of(run, end)
 
 
-def _record(row, t, xm, rho, rho_s, U2, U3, U4, F) -> None:
+def _record(row, t, xm, rho, rho_s, U2, U3, U4, F, U1_ddot) -> None:
     row[G.COL_T] = t
     row[G.COL_STATE : G.COL_STATE + S.N_EXTENDED] = xm
     row[G.COL_U2], row[G.COL_U3], row[G.COL_U4] = U2, U3, U4
     row[G.COL_RHO] = rho
     row[G.COL_F : G.COL_F + 4] = F
-    row[G.COL_UT1] = np.nan  # the tick holds U1~; not a continuous signal here
+    row[G.COL_UT1] = U1_ddot  # the tick's U1~, held over the period
     row[G.COL_RHO_EST] = rho_s
