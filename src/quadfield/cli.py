@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import contextlib
 import errno
-import math
 import os
 import sys
 import tomllib
@@ -428,7 +427,7 @@ def _world(
             key, sep, text = item.partition("=")
             if not sep or not key.strip():
                 raise InputError("--param", None, f"'{item}' is not key=value")
-            overrides[key.strip()] = parse_value(text.strip())
+            overrides[key.strip()] = parse_value(text.strip(), "--param")
         if name.endswith(".json"):
             given = [o for o, v in (("--param", params), ("--seed", seed)) if v not in (None, [])]
             if given:
@@ -458,23 +457,9 @@ def _world(
 
 
 def _vector(text: str, where: str) -> list[float]:
-    from quadfield.scenario.loader import parse_value
+    from quadfield.scenario.loader import parse_position
 
-    value = parse_value(text)
-    problem = f"'{text}' is not a position [x, y, z] in m"
-    if not (
-        isinstance(value, list)
-        and len(value) == 3
-        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
-    ):
-        raise InputError(where, None, problem)
-    try:
-        position = [float(v) for v in value]
-    except OverflowError:
-        raise InputError(where, None, f"{problem}: a coordinate is too large") from None
-    if not all(math.isfinite(v) for v in position):
-        raise InputError(where, None, f"{problem}: coordinates must be finite")
-    return position
+    return parse_position(text, where)
 
 
 def _rotorpy_scenario(path: Path, start: str | None, goal: str | None, duration: float) -> dict:

@@ -678,9 +678,9 @@ BAD = [
     (['obstacles=[{type="sphere", center_m=[nan,4,8], radius_m=1}]'], "obstacles.0.center_m.0"),
     (
         ['obstacles=[{type="cylinder", center_m=[3,5,7], radius_m=1, axis=[0,0,0]}]'],
-        "obstacles.0",
+        "obstacles.0.axis",
     ),
-    (['obstacles=[{type="halfspace", point_m=[3,0,0], normal=[0,0,0]}]'], "obstacles.0"),
+    (['obstacles=[{type="halfspace", point_m=[3,0,0], normal=[0,0,0]}]'], "obstacles.0.normal"),
     (['obstacles=[{type="box", center_m=[0,0,7], size_m=[1,1,1]}]'], "start.position_m"),
     (['obstacles=[{type="halfspace", point_m=[1,0,0], normal=[1,0,0]}]'], "start.position_m"),
 ]

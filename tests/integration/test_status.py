@@ -44,7 +44,16 @@ def test_singular_attitude_guard_keeps_rows_up_to_the_stop():
 
 
 def test_diverged_when_leaving_the_box():
-    res = run(["limits.divergence_m=8"])
+    """A tracked line out to 30 m with a divergence radius of 8 m (start and goal within it)."""
+    res = run(
+        [
+            "start.position_m=[0, 0, 7]",
+            "goal.position_m=[1, 0, 7]",
+            'guidance="tracking"',
+            'tracking.reference={type="line", start_m=[0, 0, 7], end_m=[30, 0, 7], duration_s=10}',
+            "limits.divergence_m=8",
+        ]
+    )
     assert res.metrics["status"] == "diverged"
     assert 0.0 < res.metrics["end_time_s"] < 60.0
     assert np.max(np.linalg.norm(res.position_m, axis=1)) <= 8.0
