@@ -90,14 +90,18 @@ def verdict(outcome: str, detail: str = "", **extra: Any) -> dict[str, Any]:
 # --- materialising a case ----------------------------------------------------------------------
 
 
-def _subst(value: Any, folder: str) -> Any:
+def _subst(value: Any, folder: str, depth: int = 0) -> Any:
+    """``value`` with ``{dir}`` replaced by ``folder`` in its strings, down to 8 levels (the
+    hostile nesting below is passed on as it is)."""
     if isinstance(value, str):
         return value.replace("{dir}", folder)
+    if depth > 8:
+        return value
     if isinstance(value, list):
-        return [_subst(v, folder) for v in value]
+        return [_subst(v, folder, depth + 1) for v in value]
     if isinstance(value, dict):
         return {
-            (_subst(k, folder) if isinstance(k, str) else k): _subst(v, folder)
+            (_subst(k, folder) if isinstance(k, str) else k): _subst(v, folder, depth + 1)
             for k, v in value.items()
         }
     return value
