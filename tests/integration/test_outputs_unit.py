@@ -91,7 +91,8 @@ def test_sigkill_at_random_instants_never_leaves_a_mixed_folder(tmp_path):
     for trial in range(20):
         duration = 101.0 + trial
         proc = start(*run_args(out, duration, "--force"))
-        time.sleep(rng.uniform(0.2, 1.2 * whole_run_s))
+        # instants spread over twice a whole run (the machine may be slower now), jittered
+        time.sleep(whole_run_s * (0.05 + 1.95 * trial / 19) * rng.uniform(0.9, 1.1))
         proc.kill()
         proc.communicate()
         end = whole(out)["metrics"]["end_time_s"]

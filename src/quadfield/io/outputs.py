@@ -162,6 +162,7 @@ class OutputFolder:
         when writing fails; ``out`` is then as it was."""
         staging = self.path
         try:
+            _remove_temporaries(staging)
             files = _describe_files(staging)
             manifest = {
                 "quadfield": _version(),
@@ -239,6 +240,14 @@ def _check_contents(folder: Path, force: bool, writes: str, out: Path) -> None:
             f"'{out}' holds folders or special files ({shown}) that are not a command's "
             f"outputs: choose another folder",
         )
+
+
+def _remove_temporaries(folder: Path) -> None:
+    """Remove the hidden temporary files a writer killed mid-write left in ``folder``."""
+    for entry in os.scandir(folder):
+        if entry.name.startswith(".") and entry.name.endswith(".tmp"):
+            with contextlib.suppress(OSError):
+                os.unlink(entry.path)
 
 
 def _describe_files(folder: Path) -> dict[str, dict[str, Any]]:
