@@ -38,6 +38,7 @@ import subprocess
 import sys
 import tempfile
 import traceback
+import unicodedata
 import warnings
 from pathlib import Path
 from typing import Any
@@ -312,8 +313,8 @@ def judge_cli(
             return verdict("traceback", f"exit {code}: {err.strip()[:300]}")
         return verdict("exit", f"exit {code}: {err[-300:]!r}")
     command = argv[0]
-    raw = [c for c in out if not c.isprintable() and c not in "\n"]
-    if raw:
+    raw = [c for c in out if unicodedata.category(c) in ("Cc", "Cf") and c not in "\n\t"]
+    if raw:  # control and format characters (escape codes, bidirectional overrides)
         return verdict(
             "message",
             f"raw control characters {sorted(set(map(repr, raw)))[:5]} on standard output",
