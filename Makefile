@@ -9,7 +9,7 @@ STAMP := $(VENV)/.installed-stamp
 export MPLBACKEND := Agg
 export OPENBLAS_NUM_THREADS ?= 1
 
-.PHONY: setup demo test lint bench clean
+.PHONY: setup demo test lint bench fuzz clean
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "quadfield needs Python >= 3.11, found " + sys.version.split()[0])'
@@ -37,6 +37,11 @@ lint: $(STAMP)
 
 bench: setup
 	$(PY) benchmarks/run.py
+
+# The hostile-input campaign: 10 000 generated cases through the API and the command line,
+# counts per class and outcome (writes benchmarks/results/fuzz.json; exit 1 on any failure).
+fuzz: setup
+	$(PY) benchmarks/fuzz.py --count 10000
 
 clean:
 	rm -rf out .pytest_cache .ruff_cache .mypy_cache

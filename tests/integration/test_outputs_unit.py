@@ -162,7 +162,7 @@ sets = sys.argv[2:]
 # compile the loop in this process first, so that the interrupt lands in flight
 quadfield.simulate(quadfield.load_scenario("report-sim2", [*sets[1::2], "duration_s=1"]))
 print("ready", flush=True)
-code = run_cli(["run", "report-sim2", "--out", sys.argv[1], *sets, "--set", "duration_s=3000"])
+code = run_cli(["run", "report-sim2", "--out", sys.argv[1], *sets, "--set", "duration_s=100000"])
 sys.stdout.flush()
 os._exit(code)
 """
@@ -180,7 +180,7 @@ def test_ctrl_c_writes_what_was_computed_and_exits_130(tmp_path):
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(),
     )  # fmt: skip
     assert proc.stdout is not None and proc.stdout.readline() == "ready\n"
-    time.sleep(3.0)  # in flight: a 3000 s laser run lasts several seconds
+    time.sleep(3.0)  # in flight: a 10^5 s laser run lasts about a minute
     sent = time.monotonic()
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
@@ -192,7 +192,7 @@ def test_ctrl_c_writes_what_was_computed_and_exits_130(tmp_path):
     metrics = whole(out)["metrics"]
     assert metrics["status"] == "interrupted"
     assert metrics["stopped_by"].startswith("interrupted at t = ")
-    assert 0 < metrics["end_time_s"] < 3000
+    assert 0 < metrics["end_time_s"] < 100000
     rows = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
     assert rows[-1, 0] <= metrics["end_time_s"] < rows[-1, 0] + 1.0 and rows.shape[0] > 10
     assert np.isfinite(np.delete(rows, [18, 24], axis=1)).all()
