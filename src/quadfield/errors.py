@@ -14,10 +14,11 @@ import stat
 from pathlib import Path
 from typing import Any
 
-MAX_PART_CHARS = 400
+MAX_PART_CHARS = 200
 """Longest ``where`` or ``key`` shown in a message (characters); longer ones are cut."""
-MAX_PROBLEM_CHARS = 2000
-"""Longest ``problem`` shown in a message (characters); longer ones are cut."""
+MAX_PROBLEM_CHARS = 560
+"""Longest ``problem`` shown in a message (characters); longer ones are cut (a whole message
+stays under 1 000 characters)."""
 MAX_BRIEF_CHARS = 80
 """Longest value quoted by ``brief`` (characters)."""
 MAX_NESTING = 32

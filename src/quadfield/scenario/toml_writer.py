@@ -42,14 +42,15 @@ _ESCAPES = {
 
 
 def _string(s: str) -> str:
-    """A TOML basic string: quotes, backslashes and control characters (DEL included) escaped,
-    everything else written as is."""
+    """A TOML basic string: quotes, backslashes and every character that is not printable
+    (control characters, DEL, format characters such as a bidirectional override) escaped, so
+    the text shows what it holds; everything else written as is."""
     out = []
     for c in s:
         if c in _ESCAPES:
             out.append(_ESCAPES[c])
-        elif ord(c) < 0x20 or ord(c) == 0x7F:
-            out.append(f"\\u{ord(c):04x}")
+        elif not c.isprintable():
+            out.append(f"\\u{ord(c):04x}" if ord(c) <= 0xFFFF else f"\\U{ord(c):08x}")
         else:
             out.append(c)
     return '"' + "".join(out) + '"'
