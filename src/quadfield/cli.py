@@ -298,7 +298,9 @@ def paper(
     except OSError as exc:
         _complain("error:", _write_failure(exc, out))
         raise typer.Exit(code=1) from None
-    _say(f"wrote {len(paths)} files into {out}/ (see {out / 'report.md'})")
+    _say(
+        f"wrote {len(paths) + 1} files into {out}/, manifest.json included (see {out / 'report.md'})"
+    )
 
 
 def _reproduce(folder: Path) -> list[Path]:
