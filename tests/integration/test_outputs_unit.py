@@ -272,3 +272,28 @@ def test_force_keeps_a_users_files_and_drops_the_previous_runs(tmp_path):
     (out / "sub").mkdir()
     refused = cli(*run_args(out, 1.0, "--no-figures", "--force"))
     assert refused.returncode == 2 and "holds folders or special files (sub)" in refused.stderr
+
+
+# --- the API's file functions refuse bad input with InputError ---------------------------------
+
+
+def test_result_files_refuse_bad_arguments_and_read_back(tmp_path):
+    result = quadfield.simulate(quadfield.load_scenario("report-sim1", ["duration_s=0.1"]))
+    for bad in (5, None, 2.5, ["a.csv"]):
+        for call in (result.to_csv, result.write_metrics, quadfield.read_csv):
+            with pytest.raises(InputError, match="expected a file path"):
+                call(bad)
+    with pytest.raises(InputError, match="no signal 'nope'"):
+        result.signal("nope")
+    path = result.to_csv(tmp_path / "t.csv")
+    back = quadfield.read_csv(path)
+    np.testing.assert_allclose(np.column_stack(list(back.values())), result.rows, rtol=1e-9)
+    (tmp_path / "bad.csv").write_text("a,b\n1,2,3\n")
+    (tmp_path / "latin.csv").write_bytes(b"t,x\n1,\xe9\n")
+    for name, problem in (("bad.csv", "2 names in the header but 3 columns"),
+                          ("latin.csv", "UTF-8"), ("missing.csv", "no such file")):  # fmt: skip
+        with pytest.raises(InputError, match=problem):
+            quadfield.read_csv(tmp_path / name)
+    for special in ("/dev/zero", str(tmp_path)):
+        with pytest.raises(InputError):
+            quadfield.read_csv(special)

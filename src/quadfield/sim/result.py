@@ -74,8 +74,15 @@ class Result:
         return sorted({*super().__dir__(), *TRAJECTORY_COLUMNS})
 
     def signal(self, name: str) -> np.ndarray:
-        """The signal ``name`` (a trajectory column) as an (n,) array in SI units."""
-        return self.__getattr__(name)
+        """The signal ``name`` (a trajectory column) as an (n,) array in SI units;
+        ``InputError`` for a name that is none."""
+        if name not in _INDEX:
+            from quadfield.errors import InputError
+
+            raise InputError(
+                "Result.signal", "name", f"no signal {name!r}; signals: {', '.join(_INDEX)}"
+            )
+        return self.rows[:, _INDEX[name]]
 
     @property
     def position_m(self) -> np.ndarray:
@@ -86,7 +93,7 @@ class Result:
         """Write the trajectory as CSV (header row, SI units), atomically. Returns the path."""
         header = ",".join(TRAJECTORY_COLUMNS)
         return atomic_write(
-            Path(path),
+            Path(_path_text(path, "Result.to_csv")),
             lambda f: np.savetxt(
                 f, self.rows, delimiter=",", header=header, comments="", fmt="%.10g"
             ),
@@ -99,7 +106,8 @@ class Result:
     def write_metrics(self, path: str | Path) -> Path:
         """Write ``metrics.json`` (SI units, design §8 names) atomically. Returns the path."""
         text = self.metrics_json()
-        return atomic_write(Path(path), lambda f: f.write(text), binary=False)
+        target = Path(_path_text(path, "Result.write_metrics"))
+        return atomic_write(target, lambda f: f.write(text), binary=False)
 
 
 def json_safe(value: Any) -> Any:
@@ -122,12 +130,14 @@ def atomic_write(path: Path, write: Any, binary: bool = False) -> Path:
     from quadfield.errors import InputError
     from quadfield.io.outputs import is_regular_target
 
-    path = Path(path)
+    path = Path(_path_text(path, "atomic_write"))
     if path.is_symlink():
         path = Path(os.path.realpath(path))
     if not is_regular_target(path):
         raise InputError(
-            str(path), None, "is not a regular file (a folder, a device or a FIFO): give a file path"
+            str(path),
+            None,
+            "is not a regular file (a folder, a device or a FIFO): give a file path",
         )
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -148,9 +158,40 @@ def _umask() -> int:
     return mask
 
 
+MAX_CSV_BYTES = 4 * 2**30
+"""Largest trajectory CSV ``read_csv`` reads (bytes): 10^7 rows of 25 columns fit."""
+
+
 def read_csv(path: str | Path) -> dict[str, np.ndarray]:
-    """Read a trajectory CSV written by ``Result.to_csv``: column name -> (n,) array."""
-    with open(path) as f:
-        names = f.readline().strip().split(",")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    """Read a trajectory CSV written by ``Result.to_csv``: column name -> (n,) array (SI
+    units). A path that is not a readable regular file, or text that is not such a CSV, is
+    one ``InputError`` naming the file."""
+    import io
+    import warnings
+
+    from quadfield.errors import InputError, read_text
+
+    where = f"trajectory '{_path_text(path, 'read_csv')}'"
+    text = read_text(path, where, what="trajectory CSV", max_bytes=MAX_CSV_BYTES)
+    names = text.split("\n", 1)[0].strip().split(",")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # a header and no rows is a run too
+            data = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, ndmin=2)
+    except ValueError as exc:
+        raise InputError(where, None, f"not a trajectory CSV: {exc}") from None
+    if data.shape[0] and data.shape[1] != len(names):
+        raise InputError(
+            where, None, f"{len(names)} names in the header but {data.shape[1]} columns"
+        )
+    data = data.reshape(-1, len(names))
     return {name: data[:, i] for i, name in enumerate(names)}
+
+
+def _path_text(path: Any, where: str) -> str:
+    """``path`` as text; InputError naming ``where`` when it is not a path."""
+    if not isinstance(path, str | os.PathLike):
+        from quadfield.errors import InputError
+
+        raise InputError(where, "path", f"expected a file path, got {type(path).__name__}")
+    return os.fspath(path) if isinstance(path, str) else str(Path(path))

@@ -87,6 +87,12 @@ def simulate_sampled(scenario: Scenario, control_period_s: float) -> Result:
     run = compile_run(scenario, Plant.MODEL)
     sc, spec = run.scenario, run.spec
     where = f"scenario '{sc.name}'"
+    if isinstance(control_period_s, bool) or not isinstance(control_period_s, int | float):
+        raise InputError(
+            where,
+            "control_period_s",
+            f"expected a number of seconds, got {type(control_period_s).__name__}",
+        )
     sub = steps_ratio(control_period_s, sc.dt_s) if control_period_s > 0 else None
     every = steps_ratio(sc.output_dt_s, control_period_s) if sub else None
     if sub is None or every is None:
