@@ -12,7 +12,7 @@ held inputs differ from the continuous ones by O(T) at every instant (design §1
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -76,13 +76,16 @@ def advance_held(system, x, dt, n_steps, work, xn) -> None:
             x[i] = xn[i]
 
 
-def simulate_sampled(scenario: Scenario, control_period_s: float) -> Result:
+def simulate_sampled(scenario: Scenario, control_period_s: float, engine: str = "model") -> Result:
     """Fly ``scenario`` on the model plant with the controller sampled every
     ``control_period_s`` (s) and its inputs held in between (the plant stepped by RK4 at the
     scenario's ``dt_s``). The period must be a whole multiple of ``dt_s`` and divide
     ``output_dt_s`` (and, with the laser, divide its scan period: scans are taken at ticks).
     Statuses: collided and implausible flag the run; singular and diverged
     stop it (the trapped test is the continuous loop's). Returns a Result like ``simulate``.
+
+    ``engine`` steps the rigid body between ticks: "model" (eq. 4 by RK4 at ``dt_s``) or
+    "mujoco" (the MuJoCo physics engine, its RK4 at ``dt_s``; ``physics.mujoco_plant``).
     """
     run = compile_run(scenario, Plant.MODEL)
     sc, spec = run.scenario, run.spec
@@ -110,13 +113,13 @@ def simulate_sampled(scenario: Scenario, control_period_s: float) -> Result:
             f"{control_period_s} s does not divide the laser's scan period "
             f"({sensor.params.scan_every * sc.dt_s:g} s): the scans are taken at ticks",
         )
-    cfg, vp, scr = spec.config, run.scenario._vehicle, run.scratch
+    cfg, scr = spec.config, run.scratch
     period = sub * sc.dt_s
     n_ticks = cfg.n_steps // sub
     forces = KERNELS[type(spec.allocation)].forces
     x = run.x0[: S.N_PLANT].copy()
     ctrl = run.x0[S.U1 : S.ETA + 1].copy()
-    xn, work = np.zeros(S.N_PLANT), rk4_work(S.N_PLANT)
+    advance = _engine(engine, run, x, where)
     rows, metrics = run.outputs.rows, run.outputs.metrics
     _init_metrics(metrics)
     status, reason, value, t_reason = Status.COMPLETED, Reason.NONE, math.nan, math.nan
@@ -162,7 +165,7 @@ def simulate_sampled(scenario: Scenario, control_period_s: float) -> Result:
         if last:
             break
         before = x.copy()
-        advance_held(HeldInputs(vp, U1, U2, U3, U4), x, sc.dt_s, sub, work, xn)
+        advance(x, U1, U2, U3, U4, sub)
         far = float(np.linalg.norm(x[:3]))
         if not np.all(np.isfinite(x)) or far > cfg.divergence_m:
             t = (k + 1) * period
@@ -179,6 +182,28 @@ def simulate_sampled(scenario: Scenario, control_period_s: float) -> Result:
     from quadfield.sim.simulation import result_of
 
     return result_of(run, end)
+
+
+def _engine(engine: str, run: Any, x0: np.ndarray, where: str) -> Any:
+    """``advance(x, U1, U2, U3, U4, n_steps)`` of the engine named ``engine``: the rigid-body
+    state ``x`` (12,) stepped ``n_steps`` steps of ``dt_s`` under the inputs (N) held."""
+    sc = run.scenario
+    vp, dt = sc._vehicle, sc.dt_s
+    if engine == "model":
+        xn, work = np.zeros(S.N_PLANT), rk4_work(S.N_PLANT)
+
+        def advance(x: np.ndarray, U1: float, U2: float, U3: float, U4: float, n: int) -> None:
+            advance_held(HeldInputs(vp, U1, U2, U3, U4), x, dt, n, work, xn)
+
+        return advance
+    if engine == "mujoco":
+        from quadfield.physics.mujoco_plant import MujocoPlant
+
+        world = run.spec.world
+        plant = MujocoPlant(vp, world.kinds, world.data, dt, sc.navigation.radius_m)
+        plant.reset(x0)
+        return plant.advance
+    raise InputError(where, "engine", f"unknown engine {engine!r}; use model or mujoco")
 
 
 def _record(row, t, xm, rho, rho_s, U2, U3, U4, F, U1_ddot) -> None:

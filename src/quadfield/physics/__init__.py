@@ -1,0 +1,1 @@
+"""Independent physics engines as plants (MuJoCo, design §5.3)."""
