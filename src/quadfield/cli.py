@@ -95,7 +95,10 @@ def run(
     ],
     plant: Annotated[
         str,
-        typer.Option(help="model: eq. (4) + FL; chain: ideal integrators.", metavar="model|chain"),
+        typer.Option(
+            help="model: eq. (4) + FL; chain: ideal integrators; mujoco: the MuJoCo engine.",
+            metavar="model|chain|mujoco",
+        ),
     ] = "model",
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/run"),
     set_: SetOption = None,

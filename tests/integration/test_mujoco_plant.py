@@ -174,3 +174,29 @@ def test_an_unknown_engine_is_one_input_error():
     sc = quadfield.load_scenario("report-sim1", ["duration_s=1"])
     with pytest.raises(quadfield.InputError, match="unknown engine 'bullet'"):
         simulate_sampled(sc, 1e-3, "bullet")
+
+
+def test_simulate_and_the_command_line_fly_the_mujoco_plant(tmp_path):
+    """``simulate(sc, "mujoco")`` is the sampled loop on MuJoCo at ``dt_s``; ``quadfield run
+    --plant mujoco`` writes the same outputs as the other plants, marked with its plant."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    sc = quadfield.load_scenario("report-sim2", ["duration_s=5"])
+    result = quadfield.simulate(sc, "mujoco")
+    assert result.plant == "mujoco" and result.metrics["status"] == "completed"
+    np.testing.assert_array_equal(result.rows, simulate_sampled(sc, sc.dt_s, "mujoco").rows)
+    script = Path(sys.executable).with_name("quadfield")
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [str(script), "run", "report-sim2", "--plant", "mujoco", "--no-figures", "--out",
+         str(out), "--set", "duration_s=5"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["plant"] == "mujoco" and manifest["status"] == "completed"
+    rows = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(rows, result.rows, rtol=1e-9, atol=1e-12)

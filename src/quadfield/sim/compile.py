@@ -176,6 +176,8 @@ def compile_run(scenario: Scenario, plant: Any = Plant.MODEL) -> CompiledRun:
     is validated here, refused like ``load_scenario`` refuses it), every stage chosen, every
     buffer allocated (rows (n_out, 25), SI). Raises InputError."""
     plant = as_plant(plant)
+    # the MuJoCo plant flies the model's controller: its run is the model's, stepped elsewhere
+    kernel_plant = Plant.MODEL if plant == Plant.MUJOCO else plant
     scenario = checked(scenario)
     where = f"scenario '{scenario.name}'"
     vp = scenario._vehicle
@@ -196,7 +198,7 @@ def compile_run(scenario: Scenario, plant: Any = Plant.MODEL) -> CompiledRun:
         planner = FieldPlanner(field_gains(scenario), goal)
     allocation: Allocation | RotorClamp = Allocation()
     if scenario.rotor_limits is not None:
-        if plant == Plant.CHAIN:
+        if kernel_plant == Plant.CHAIN:
             raise InputError(
                 where,
                 "rotor_limits",
@@ -205,7 +207,7 @@ def compile_run(scenario: Scenario, plant: Any = Plant.MODEL) -> CompiledRun:
             )
         lim = scenario.rotor_limits
         allocation = RotorClamp(float(lim.min_force_N), float(lim.max_force_N))
-    plant_stage = ModelPlant(vp) if plant == Plant.MODEL else ChainPlant(vp)
+    plant_stage = ModelPlant(vp) if kernel_plant == Plant.MODEL else ChainPlant(vp)
     controller = FeedbackLinearization(vp, scenario.limits.min_thrust_N, scenario.limits.min_cos)
     cfg = loop_config(scenario, vp)
     spec = RunSpec(
@@ -220,5 +222,5 @@ def compile_run(scenario: Scenario, plant: Any = Plant.MODEL) -> CompiledRun:
         np.full((kept, 7 + n_rays), np.nan),
     )
     rng = np.random.default_rng(scenario.laser.seed)
-    x0 = initial_state(scenario, plant, vp)
+    x0 = initial_state(scenario, kernel_plant, vp)
     return CompiledRun(scenario, plant, spec, x0, scratch(n_rays), outputs, rng)

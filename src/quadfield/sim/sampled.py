@@ -87,7 +87,7 @@ def simulate_sampled(scenario: Scenario, control_period_s: float, engine: str = 
     ``engine`` steps the rigid body between ticks: "model" (eq. 4 by RK4 at ``dt_s``) or
     "mujoco" (the MuJoCo physics engine, its RK4 at ``dt_s``; ``physics.mujoco_plant``).
     """
-    run = compile_run(scenario, Plant.MODEL)
+    run = compile_run(scenario, Plant.MUJOCO if engine == "mujoco" else Plant.MODEL)
     sc, spec = run.scenario, run.spec
     where = f"scenario '{sc.name}'"
     if isinstance(control_period_s, bool) or not isinstance(control_period_s, int | float):
@@ -126,62 +126,72 @@ def simulate_sampled(scenario: Scenario, control_period_s: float, engine: str = 
     stop, stop_value, t_stop = Reason.NONE, math.nan, math.nan
     n_rows, n_scans, t = 0, 0, 0.0
     xs = np.zeros(S.N_EXTENDED)
-    for k in range(n_ticks + 1):
-        t = k * period
-        last = k == n_ticks
-        xs[: S.N_PLANT], xs[S.U1 :] = x, ctrl
-        n_scans += sample(sensor, k * sub, xs, spec, scr, run.outputs, run.rng)
-        st, guard, rho, rho_s, U1, U2, U3, U4 = control_tick(spec, ctrl, x, t, period, scr)
-        F = forces(spec.allocation, U1, U2, U3, U4)
-        bad_column = -1
-        if k % every == 0 and n_rows < rows.shape[0]:
-            _record(rows[n_rows], t, scr.xm, rho, rho_s, U2, U3, U4, F, scr.report[R_UT1])
-            bad_column = _finite_row(rows[n_rows])
-            if bad_column < 0:  # a row that is not finite is not stored
-                n_rows += 1
-        if st != FL_OK:
-            stop, stop_value, t_stop = Reason(st), guard, t
+    interrupted = False
+    try:
+        for k in range(n_ticks + 1):
+            t = k * period
+            last = k == n_ticks
+            xs[: S.N_PLANT], xs[S.U1 :] = x, ctrl
+            n_scans += sample(sensor, k * sub, xs, spec, scr, run.outputs, run.rng)
+            st, guard, rho, rho_s, U1, U2, U3, U4 = control_tick(spec, ctrl, x, t, period, scr)
+            F = forces(spec.allocation, U1, U2, U3, U4)
+            bad_column = -1
+            if k % every == 0 and n_rows < rows.shape[0]:
+                _record(rows[n_rows], t, scr.xm, rho, rho_s, U2, U3, U4, F, scr.report[R_UT1])
+                bad_column = _finite_row(rows[n_rows])
+                if bad_column < 0:  # a row that is not finite is not stored
+                    n_rows += 1
+            if st != FL_OK:
+                stop, stop_value, t_stop = Reason(st), guard, t
+                if status == Status.COMPLETED:
+                    status, reason, value, t_reason = Status.SINGULAR, stop, stop_value, t
+                break
+            f_min = min(F)
+            _accumulate(metrics, t, period, x, scr.xm, scr.outs, rho, f_min, spec.goal, cfg, last)
             if status == Status.COMPLETED:
-                status, reason, value, t_reason = Status.SINGULAR, stop, stop_value, t
-            break
-        f_min = min(F)
-        _accumulate(metrics, t, period, x, scr.xm, scr.outs, rho, f_min, spec.goal, cfg, last)
+                if rho <= 0.0:
+                    status, reason, value, t_reason = Status.COLLIDED, Reason.COLLISION, rho, t
+                else:
+                    code, val = _plausibility(scr.xm, cfg)
+                    if code:
+                        status, reason, value, t_reason = Status.IMPLAUSIBLE, Reason(code), val, t
+            code, val = _diverged(scr.xm, cfg)
+            if code or bad_column >= 0:
+                stop, stop_value = (
+                    (Reason(code), val) if code else (Reason.NOT_FINITE_OUTPUT, float(bad_column))
+                )
+                t_stop = t
+                if status in (Status.COMPLETED, Status.IMPLAUSIBLE):
+                    status, reason, value, t_reason = Status.DIVERGED, stop, stop_value, t
+                break
+            if last:
+                break
+            before = x.copy()
+            advance(x, U1, U2, U3, U4, sub)
+            far = float(np.linalg.norm(x[:3]))
+            if not np.all(np.isfinite(x)) or far > cfg.divergence_m:
+                t = (k + 1) * period
+                finite = bool(np.all(np.isfinite(x)))
+                stop = Reason.TOO_FAR if finite else Reason.NOT_FINITE
+                stop_value, t_stop = far, t
+                if status in (Status.COMPLETED, Status.IMPLAUSIBLE):
+                    status, reason, value, t_reason = Status.DIVERGED, stop, far, t
+                break
+            metrics[G.M_PATH] += float(np.linalg.norm(x[:3] - before[:3]))
+    except KeyboardInterrupt:  # what was computed up to the last whole tick is kept
+        interrupted = True
+        stop, stop_value, t_stop = Reason.INTERRUPTED, t, t
         if status == Status.COMPLETED:
-            if rho <= 0.0:
-                status, reason, value, t_reason = Status.COLLIDED, Reason.COLLISION, rho, t
-            else:
-                code, val = _plausibility(scr.xm, cfg)
-                if code:
-                    status, reason, value, t_reason = Status.IMPLAUSIBLE, Reason(code), val, t
-        code, val = _diverged(scr.xm, cfg)
-        if code or bad_column >= 0:
-            stop, stop_value = (
-                (Reason(code), val) if code else (Reason.NOT_FINITE_OUTPUT, float(bad_column))
-            )
-            t_stop = t
-            if status in (Status.COMPLETED, Status.IMPLAUSIBLE):
-                status, reason, value, t_reason = Status.DIVERGED, stop, stop_value, t
-            break
-        if last:
-            break
-        before = x.copy()
-        advance(x, U1, U2, U3, U4, sub)
-        far = float(np.linalg.norm(x[:3]))
-        if not np.all(np.isfinite(x)) or far > cfg.divergence_m:
-            t = (k + 1) * period
-            finite = bool(np.all(np.isfinite(x)))
-            stop = Reason.TOO_FAR if finite else Reason.NOT_FINITE
-            stop_value, t_stop = far, t
-            if status in (Status.COMPLETED, Status.IMPLAUSIBLE):
-                status, reason, value, t_reason = Status.DIVERGED, stop, far, t
-            break
-        metrics[G.M_PATH] += float(np.linalg.norm(x[:3] - before[:3]))
+            status, reason, value, t_reason = Status.INTERRUPTED, stop, t, t
     end = RunEnd(
         n_rows, int(status), t, n_scans, int(reason), value, t_reason, int(stop), stop_value, t_stop
     )
-    from quadfield.sim.simulation import result_of
+    from quadfield.sim.simulation import RunInterrupted, result_of
 
-    return result_of(run, end)
+    result = result_of(run, end)
+    if interrupted:
+        raise RunInterrupted(result)
+    return result
 
 
 def _engine(engine: str, run: Any, x0: np.ndarray, where: str) -> Any:

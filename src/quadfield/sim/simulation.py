@@ -6,9 +6,10 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from quadfield.scenario.loader import checked
 from quadfield.scenario.schema import Scenario
 from quadfield.sim import driver as D
-from quadfield.sim.compile import compile_run
+from quadfield.sim.compile import as_plant, compile_run
 from quadfield.sim.driver import RunEnd, end_of, new_carry, run_loop
 from quadfield.sim.metrics import compute_metrics
 from quadfield.sim.result import Result, ScanLog
@@ -37,15 +38,21 @@ def simulate(
 ) -> Result:
     """Run ``scenario`` on ``plant`` and return its Result.
 
-    ``plant``: "model" (eq. 4 driven by the feedback-linearizing controller) or "chain" (the
-    ideal integrator chains x^(4) = v, psi'' = v4 of the report's fig. 6). Both use the same
-    guidance law. Only output steps are stored (every ``output_dt_s``, in s; rows (n, 25) in
+    ``plant``: "model" (eq. 4 driven by the feedback-linearizing controller), "chain" (the
+    ideal integrator chains x^(4) = v, psi'' = v4 of the report's fig. 6) or "mujoco" (the
+    MuJoCo physics engine steps the rigid body, the controller sampled every ``dt_s`` with its
+    inputs held; ``sim.sampled``). All use the same guidance law. Only output steps are stored (every ``output_dt_s``, in s; rows (n, 25) in
     SI units, see ``Result``). A scenario derived without validation (``model_copy``,
     ``model_construct``) is validated first and refused with the message ``load_scenario``
     gives (``InputError``). Ctrl-C stops the run within about ``CHUNK_S`` and raises
     ``RunInterrupted`` holding the partial Result. ``progress``, if given, is called with the
     simulated time reached (s) after every chunk.
     """
+    if as_plant(plant) == Plant.MUJOCO:
+        from quadfield.sim.sampled import simulate_sampled
+
+        checked_scenario = checked(scenario)
+        return simulate_sampled(checked_scenario, checked_scenario.dt_s, "mujoco")
     run = compile_run(scenario, plant)
     carry = new_carry(run.x0, run.outputs.metrics)
     last_step = run.spec.config.n_steps

@@ -50,6 +50,9 @@ class Plant(StrEnum):
     """Eq. (4) driven by the feedback-linearizing controller."""
     CHAIN = "chain"
     """The ideal integrator chains x^(4) = v, psi'' = v4 (the report's fig. 6)."""
+    MUJOCO = "mujoco"
+    """The MuJoCo physics engine steps the rigid body; the controller is sampled every
+    ``dt_s`` with its inputs held (``physics.mujoco_plant``, design §5.3)."""
 
 
 class Reason(IntEnum):

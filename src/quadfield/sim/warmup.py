@@ -35,8 +35,9 @@ try:
 except ImportError:  # not POSIX: no lock, so one worker
     fcntl = None  # type: ignore[assignment]
 
-PLANTS = tuple(plant.value for plant in Plant)
-"""The plants the combinations are flown on."""
+PLANTS = (Plant.MODEL.value, Plant.CHAIN.value)
+"""The plants the combinations are flown on: those of the compiled loop (the MuJoCo plant
+flies the model's controller, sampled, from Python)."""
 SCENARIO = "report-sim1"
 """The built-in scenario flown (its obstacles, vehicle and gains give the record types)."""
 SHORT = ("duration_s=0.01", "output_dt_s=0.01")
