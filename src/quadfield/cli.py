@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import json
 import os
 import sys
 import tomllib
@@ -329,6 +330,85 @@ def _reproduce(folder: Path) -> list[Path]:
         paths = reproduction.write_outputs(runs, folder)
         progress.update(task, advance=1, description="done")
     return paths
+
+
+COMPARED = ("position_m", "x", "y", "z", "phi", "theta", "psi", "vx", "vy", "vz", "p", "q",
+            "r", "U1", "rho")  # fmt: skip
+"""The signals ``compare`` prints (every one is in comparison.json)."""
+
+
+@app.command()
+def compare(
+    scenario: Annotated[str, typer.Argument(help="A built-in name or a TOML file.")],
+    plants: Annotated[
+        str, typer.Option(help="Plants to fly, comma-separated; the first is the reference.")
+    ] = "model,chain,mujoco",
+    out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/compare"),
+    set_: SetOption = None,
+    force: Annotated[
+        bool,
+        typer.Option(
+            "--force",
+            help="Replace a previous command's outputs in --out (other files there are kept).",
+        ),
+    ] = False,
+) -> None:
+    """Fly one scenario on several plants: overlays (xy.png, xz_yz.png, outputs.png),
+    metrics.json per plant, comparison.json, and each signal's largest deviation printed."""
+    from quadfield.analysis.paths import deviation
+    from quadfield.io.outputs import OutputFolder
+    from quadfield.scenario.loader import load_scenario
+    from quadfield.sim.compile import as_plant
+    from quadfield.sim.result import atomic_write, json_safe
+    from quadfield.sim.simulation import simulate
+
+    try:
+        names = [name.strip() for name in plants.split(",") if name.strip()]
+        chosen = [as_plant(name, "--plants", None).value for name in names]
+        if len(chosen) < 2 or len(set(chosen)) != len(chosen):
+            raise InputError("--plants", None, f"'{plants}': give two plants or more, each once")
+        writes = "the overlays, metrics.json and comparison.json"
+        with OutputFolder(out, force=force, writes=writes, command="compare") as unit:
+            sc = load_scenario(scenario, set_ or [])
+            results = [simulate(sc, plant) for plant in chosen]
+            table = {
+                plant: deviation(results[0], r)
+                for plant, r in zip(chosen[1:], results[1:], strict=True)
+            }
+            metrics = {r.plant: r.metrics for r in results}
+            for name, data in (("metrics.json", metrics), ("comparison.json", table)):
+                text = json.dumps(json_safe({"reference": chosen[0], name[:-5]: data}), indent=2)
+                atomic_write(unit.path / name, lambda f, text=text: f.write(text + "\n"))
+            _compare_figures(results, unit.path)
+            unit.commit({"scenario": sc.name, "plants": chosen})
+    except InputError as exc:
+        _fail(exc)
+    except OSError as exc:
+        _complain("error:", _write_failure(exc, out))
+        raise typer.Exit(code=1) from None
+    grid = Table(title=Text(printable(f"{sc.name}: largest deviation from {chosen[0]}")))
+    grid.add_column("signal")
+    for plant in chosen[1:]:
+        grid.add_column(plant, justify="right")
+    for signal in COMPARED:
+        grid.add_row(signal, *(f"{table[plant][signal]:.3g}" for plant in chosen[1:]))
+    console.print(grid)
+    for r in results:
+        if r.metrics["status"] != "completed":
+            _complain("warning:", f"{r.plant}: {_status_warning(r.metrics)}", "yellow")
+    _say(f"wrote the overlays, metrics.json and comparison.json into {out}")
+
+
+def _compare_figures(results: list, folder: Path) -> None:
+    """The overlays of ``results`` (one Result per plant) into ``folder``: xy, xz/yz, outputs."""
+    from quadfield.viz.figures import plot_outputs, plot_xy, plot_xz_yz, save
+
+    for name, plot in (
+        ("xy.png", plot_xy),
+        ("xz_yz.png", plot_xz_yz),
+        ("outputs.png", plot_outputs),
+    ):
+        save(plot(results), folder / name)
 
 
 @app.command()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from quadfield.sim.result import Result
@@ -58,12 +60,19 @@ def sharpest_turn(result: Result, min_speed_mps: float = 0.05) -> dict[str, floa
 
 
 def deviation(a: Result, b: Result) -> dict[str, float]:
-    """Largest absolute difference of every common signal of two runs on the same time grid
-    (signal name -> max |a - b| in its SI unit); ``"position_m"`` is the largest distance."""
+    """Largest absolute difference of every common signal of two runs on the same time grid,
+    over the rows both have (signal name -> max |a - b| in its SI unit; equal values, +inf
+    included, differ by 0; NaN when there is no common row); ``"position_m"`` is the largest
+    distance (m)."""
     n = min(len(a.t), len(b.t))
-    out = {"position_m": float(np.max(np.linalg.norm(a.position_m[:n] - b.position_m[:n], axis=1)))}
+    if n == 0:
+        return {"position_m": math.nan, **dict.fromkeys(TRAJECTORY_COLUMNS[1:], math.nan)}
+    with np.errstate(invalid="ignore"):
+        gap = np.where(a.rows[:n] == b.rows[:n], 0.0, np.abs(a.rows[:n] - b.rows[:n]))
+        distance = np.linalg.norm(a.position_m[:n] - b.position_m[:n], axis=1)
+    out = {"position_m": float(np.max(distance))}
     for i, name in enumerate(TRAJECTORY_COLUMNS[1:], start=1):
-        out[name] = float(np.max(np.abs(a.rows[:n, i] - b.rows[:n, i])))
+        out[name] = float(np.max(gap[:, i]))
     return out
 
 
