@@ -126,13 +126,16 @@ def simulate_sampled(scenario: Scenario, control_period_s: float, engine: str = 
     stop, stop_value, t_stop = Reason.NONE, math.nan, math.nan
     n_rows, n_scans, t = 0, 0, 0.0
     xs = np.zeros(S.N_EXTENDED)
+    # the scanner's period in steps (0: exact sensing, nothing to sample)
+    scan_every = sensor.params.scan_every if isinstance(sensor, LaserSensor) else 0
     interrupted = False
     try:
         for k in range(n_ticks + 1):
             t = k * period
             last = k == n_ticks
             xs[: S.N_PLANT], xs[S.U1 :] = x, ctrl
-            n_scans += sample(sensor, k * sub, xs, spec, scr, run.outputs, run.rng)
+            if scan_every and (k * sub) % scan_every == 0:  # a scan is due at this tick
+                n_scans += sample(sensor, k * sub, xs, spec, scr, run.outputs, run.rng)
             st, guard, rho, rho_s, U1, U2, U3, U4 = control_tick(spec, ctrl, x, t, period, scr)
             F = forces(spec.allocation, U1, U2, U3, U4)
             bad_column = -1
@@ -166,10 +169,10 @@ def simulate_sampled(scenario: Scenario, control_period_s: float, engine: str = 
                 break
             if last:
                 break
-            before = x.copy()
+            x0_, y0_, z0_ = x[0], x[1], x[2]
             advance(x, U1, U2, U3, U4, sub)
-            far = float(np.linalg.norm(x[:3]))
-            if not np.all(np.isfinite(x)) or far > cfg.divergence_m:
+            far = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
+            if not math.isfinite(float(x.sum())) or far > cfg.divergence_m:
                 t = (k + 1) * period
                 finite = bool(np.all(np.isfinite(x)))
                 stop = Reason.TOO_FAR if finite else Reason.NOT_FINITE
@@ -177,7 +180,9 @@ def simulate_sampled(scenario: Scenario, control_period_s: float, engine: str = 
                 if status in (Status.COMPLETED, Status.IMPLAUSIBLE):
                     status, reason, value, t_reason = Status.DIVERGED, stop, far, t
                 break
-            metrics[G.M_PATH] += float(np.linalg.norm(x[:3] - before[:3]))
+            metrics[G.M_PATH] += math.sqrt(
+                (x[0] - x0_) ** 2 + (x[1] - y0_) ** 2 + (x[2] - z0_) ** 2
+            )
     except KeyboardInterrupt:  # what was computed up to the last whole tick is kept
         interrupted = True
         stop, stop_value, t_stop = Reason.INTERRUPTED, t, t
