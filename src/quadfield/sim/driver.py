@@ -69,6 +69,8 @@ _R_TILT_DIVERGED = int(Reason.TILT_DIVERGED)
 _R_THRUST_DIVERGED = int(Reason.THRUST_DIVERGED)
 _R_RATE_DIVERGED = int(Reason.RATE_DIVERGED)
 _R_NOT_FINITE_OUTPUT = int(Reason.NOT_FINITE_OUTPUT)
+_PLAUSIBILITY_CODES = (_R_SPEED, _R_TILT, _R_THRUST, _R_RATE)
+_DIVERGENCE_CODES = (_R_SPEED_DIVERGED, _R_TILT_DIVERGED, _R_THRUST_DIVERGED, _R_RATE_DIVERGED)
 
 
 class Outputs(NamedTuple):
@@ -183,20 +185,53 @@ def _accumulate(metrics, t, dt, x, xm, outs, rho, f_min, goal, cfg, last) -> flo
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _first_past(xm, thrust, speed_max, tilt_max, thrust_max, rate_max, codes) -> tuple:
+    """The first of the speed (m/s), max(|roll|, |pitch|) (rad), ``thrust`` (N) and the largest
+    body rate (rad/s) of the model view ``xm`` (14,) past its bound (a NaN counts as past):
+    (its code from ``codes``, its value; U1 itself for the thrust); (NONE, 0) if none."""
+    speed = _norm3(xm[S.VX], xm[S.VY], xm[S.VZ])
+    if not speed <= speed_max:
+        return codes[0], speed
+    tilt = max(abs(xm[S.PHI]), abs(xm[S.THETA]))
+    if not tilt <= tilt_max:
+        return codes[1], tilt
+    if not thrust <= thrust_max:
+        return codes[2], xm[S.U1]
+    rate = max(abs(xm[S.P]), max(abs(xm[S.Q]), abs(xm[S.R])))
+    if not rate <= rate_max:
+        return codes[3], rate
+    return _R_NONE, 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _plausibility(xm, cfg) -> tuple:
     """The first plausibility limit the model view ``xm`` (14,) crosses: (reason, value)."""
-    speed = _norm3(xm[S.VX], xm[S.VY], xm[S.VZ])
-    if not speed <= cfg.max_speed_mps:
-        return _R_SPEED, speed
-    tilt = max(abs(xm[S.PHI]), abs(xm[S.THETA]))
-    if not tilt <= cfg.max_tilt_rad:
-        return _R_TILT, tilt
-    if not xm[S.U1] <= cfg.max_thrust_N:
-        return _R_THRUST, xm[S.U1]
-    rate = max(abs(xm[S.P]), max(abs(xm[S.Q]), abs(xm[S.R])))
-    if not rate <= cfg.max_rate_radps:
-        return _R_RATE, rate
-    return _R_NONE, 0.0
+    return _first_past(
+        xm, xm[S.U1], cfg.max_speed_mps, cfg.max_tilt_rad, cfg.max_thrust_N,
+        cfg.max_rate_radps, _PLAUSIBILITY_CODES,
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _diverged(xm, cfg) -> tuple:
+    """The first divergence bound (``LoopConfig.diverge_*``, ``DIVERGENCE_FACTOR`` times a
+    plausibility limit) the model view ``xm`` (14,) crosses, |U1| for the thrust: (reason,
+    value); (NONE, 0)."""
+    return _first_past(
+        xm, abs(xm[S.U1]), cfg.diverge_speed_mps, cfg.diverge_tilt_rad, cfg.diverge_thrust_N,
+        cfg.diverge_rate_radps, _DIVERGENCE_CODES,
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _finite_row(row) -> int:
+    """The index of the first non-finite entry of a stored ``row``, -1 if none. ``rho`` and
+    ``rho_est`` may be +inf (no obstacle, nothing seen): that is their value, not a fault."""
+    for i in range(row.shape[0]):
+        v = row[i]
+        if not math.isfinite(v) and not ((i == G.COL_RHO or i == G.COL_RHO_EST) and v == np.inf):
+            return i
+    return -1
 
 
 def _init_metrics(metrics: np.ndarray) -> None:
@@ -296,35 +331,6 @@ def drive(spec, scr, out, rng, carry, k_stop) -> bool:
 @overload(drive)
 def _drive_compiled(spec, scr, out, rng, carry, k_stop):  # type: ignore[no-untyped-def]
     return assemble_driver(stage_classes_of_type(spec))
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _finite_row(row) -> int:
-    """The index of the first non-finite entry of a stored ``row``, -1 if none. ``rho`` and
-    ``rho_est`` may be +inf (no obstacle, nothing seen): that is their value, not a fault."""
-    for i in range(row.shape[0]):
-        v = row[i]
-        if not math.isfinite(v) and not ((i == G.COL_RHO or i == G.COL_RHO_EST) and v == np.inf):
-            return i
-    return -1
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _diverged(xm, cfg) -> tuple:
-    """The first divergence bound (``LoopConfig.diverge_*``, ``DIVERGENCE_FACTOR`` times a
-    plausibility limit) the model view ``xm`` (14,) crosses: (reason, value); (NONE, 0)."""
-    speed = _norm3(xm[S.VX], xm[S.VY], xm[S.VZ])
-    if not speed <= cfg.diverge_speed_mps:
-        return _R_SPEED_DIVERGED, speed
-    tilt = max(abs(xm[S.PHI]), abs(xm[S.THETA]))
-    if not tilt <= cfg.diverge_tilt_rad:
-        return _R_TILT_DIVERGED, tilt
-    if not abs(xm[S.U1]) <= cfg.diverge_thrust_N:
-        return _R_THRUST_DIVERGED, xm[S.U1]
-    rate = max(abs(xm[S.P]), max(abs(xm[S.Q]), abs(xm[S.R])))
-    if not rate <= cfg.diverge_rate_radps:
-        return _R_RATE_DIVERGED, rate
-    return _R_NONE, 0.0
 
 
 @functools.cache
