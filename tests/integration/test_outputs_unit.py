@@ -297,3 +297,30 @@ def test_result_files_refuse_bad_arguments_and_read_back(tmp_path):
     for special in ("/dev/zero", str(tmp_path)):
         with pytest.raises(InputError):
             quadfield.read_csv(special)
+
+
+def test_a_failed_swap_is_one_line_and_keeps_the_previous_run(tmp_path, monkeypatch, capsys):
+    """The last step (the exchange) fails: one line naming the folder once, exit 1, the
+    previous outputs as they were and no staging folder left."""
+    import errno
+
+    from quadfield.cli import run_cli
+    from quadfield.io import outputs
+
+    out = tmp_path / "out"
+    assert cli(*run_args(out, 1.0, "--no-figures")).returncode == 0
+    before = whole(out)
+
+    def full(staging: Path, target: Path) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device", str(target))
+
+    monkeypatch.setattr(outputs, "_exchange", full)
+    capsys.readouterr()
+    assert run_cli(run_args(out, 2.0, "--no-figures", "--force")) == 1
+    err = capsys.readouterr().err
+    assert err == (
+        f"error: cannot write the outputs into '{out}': No space left on device ({out}); "
+        "it holds its previous outputs\n"
+    )
+    assert whole(out) == before
+    assert leftovers(out) == []

@@ -29,7 +29,6 @@ import shutil
 import stat
 import sys
 import time
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -139,7 +138,9 @@ class OutputFolder:
                     f"to finish or choose another folder",
                 ) from None
             except OSError as exc:
-                os_error_to_input(exc, self.given)
+                raise InputError(
+                    "--out", None, f"cannot use '{self.given}': {exc.strerror}"
+                ) from None
             if _same_file(fd, self.out):
                 self._fds.append(fd)
                 return
@@ -188,11 +189,6 @@ def _first_existing(folders: list[Path]) -> int:
         if os.path.lexists(folder):
             return i
     return len(folders)
-
-
-def os_error_to_input(exc: OSError, path: Path) -> None:
-    """Raise ``exc`` about ``path`` as a one-line ``InputError`` naming ``--out``."""
-    raise InputError("--out", None, f"cannot use '{path}': {exc.strerror}") from None
 
 
 def _refuse_unfit(out: Path) -> None:
@@ -367,18 +363,8 @@ def _version() -> str:
 
 
 def _one_line_os_error(exc: OSError, out: Path) -> str:
-    where = exc.filename if exc.filename else out
-    return f"cannot write the outputs into '{out}': {exc.strerror or exc} ({where})"
-
-
-@contextlib.contextmanager
-def output_folder(
-    out: str | Path, *, force: bool, writes: str, command: str
-) -> Iterator[OutputFolder]:
-    """``with output_folder(out, ...) as unit:`` write into ``unit.path``, then
-    ``unit.commit()`` (see ``OutputFolder``)."""
-    with OutputFolder(out, force=force, writes=writes, command=command) as unit:
-        yield unit
+    """The problem of a failed write, one line, naming the file (the caller says where)."""
+    return f"{exc.strerror or exc} ({exc.filename or out})"
 
 
 def is_regular_target(path: Path) -> bool:
