@@ -14,6 +14,7 @@ import os
 import sys
 import tomllib
 import warnings
+from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, NoReturn
 
@@ -25,6 +26,7 @@ from rich.text import Text
 from quadfield.errors import InputError, printable
 
 if TYPE_CHECKING:
+    from quadfield.io.outputs import OutputFolder
     from quadfield.viz.background import FigureWorker
 
 app = typer.Typer(
@@ -89,6 +91,32 @@ SetOption = Annotated[
 ]
 
 
+ForceOption = Annotated[
+    bool,
+    typer.Option(
+        "--force",
+        help="Replace a previous command's outputs in --out (other files there are kept).",
+    ),
+]
+
+
+@contextlib.contextmanager
+def _output_unit(out: Path, force: bool, writes: str, command: str) -> Iterator[OutputFolder]:
+    """The folder ``out`` as one unit for the block (``io.outputs.OutputFolder``; ``writes``
+    says what the command writes, ``command`` names it): bad input is one line, exit 2; a
+    failure writing the outputs one line, exit 1, the folder keeping its previous outputs."""
+    from quadfield.io.outputs import OutputFolder
+
+    try:
+        with OutputFolder(out, force=force, writes=writes, command=command) as unit:
+            yield unit
+    except InputError as exc:
+        _fail(exc)
+    except OSError as exc:
+        _complain("error:", _write_failure(exc, out))
+        raise typer.Exit(code=1) from None
+
+
 @app.command()
 def run(
     scenario: Annotated[
@@ -107,13 +135,7 @@ def run(
     view_3d: Annotated[
         bool, typer.Option("--3d", help="Also draw view_3d.png: path and obstacles in 3D.")
     ] = False,
-    force: Annotated[
-        bool,
-        typer.Option(
-            "--force",
-            help="Replace a previous command's outputs in --out (other files there are kept).",
-        ),
-    ] = False,
+    force: ForceOption = False,
 ) -> None:
     """Run one scenario: writes metrics.json, trajectory.csv, the figures and manifest.json
     into --out, as one unit (the folder holds this run whole, or the previous one whole)."""
@@ -148,20 +170,11 @@ def _run(
     view_3d: bool,
     force: bool,
 ) -> None:
-    from quadfield.io.outputs import OutputFolder
     from quadfield.scenario.loader import load_scenario
 
-    try:
-        with OutputFolder(out, force=force, writes=RUN_WRITES, command="run") as unit:
-            sc = load_scenario(scenario, sets)
-            result, names, interrupted, figure_error = _fly_and_write(
-                sc, plant, unit, worker, view_3d
-            )
-    except InputError as exc:
-        _fail(exc)
-    except OSError as exc:
-        _complain("error:", _write_failure(exc, out))
-        raise typer.Exit(code=1) from None
+    with _output_unit(out, force, RUN_WRITES, "run") as unit:
+        sc = load_scenario(scenario, sets)
+        result, names, interrupted, figure_error = _fly_and_write(sc, plant, unit, worker, view_3d)
     paths = [out / name for name in names]
     if interrupted:
         _complain(
@@ -281,27 +294,12 @@ def _print_metrics(metrics: dict, title: str) -> None:
 @app.command()
 def paper(
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/paper"),
-    force: Annotated[
-        bool,
-        typer.Option(
-            "--force",
-            help="Replace a previous command's outputs in --out (other files there are kept).",
-        ),
-    ] = False,
+    force: ForceOption = False,
 ) -> None:
     """Reproduce the report's MATLAB part: Sim 1–3 on both plants, the k_a study, figures, report.md."""
-    from quadfield.io.outputs import OutputFolder
-
-    writes = "the figures, metrics.json and report.md"
-    try:
-        with OutputFolder(out, force=force, writes=writes, command="paper") as unit:
-            paths = _reproduce(unit.path)
-            unit.commit()
-    except InputError as exc:
-        _fail(exc)
-    except OSError as exc:
-        _complain("error:", _write_failure(exc, out))
-        raise typer.Exit(code=1) from None
+    with _output_unit(out, force, "the figures, metrics.json and report.md", "paper") as unit:
+        paths = _reproduce(unit.path)
+        unit.commit()
     _say(
         f"wrote {len(paths) + 1} files into {out}/, manifest.json included (see {out / 'report.md'})"
     )
@@ -345,18 +343,11 @@ def compare(
     ] = "model,chain,mujoco",
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/compare"),
     set_: SetOption = None,
-    force: Annotated[
-        bool,
-        typer.Option(
-            "--force",
-            help="Replace a previous command's outputs in --out (other files there are kept).",
-        ),
-    ] = False,
+    force: ForceOption = False,
 ) -> None:
     """Fly one scenario on several plants: overlays (xy.png, xz_yz.png, outputs.png),
     metrics.json per plant, comparison.json, and each signal's largest deviation printed."""
     from quadfield.analysis.paths import deviation
-    from quadfield.io.outputs import OutputFolder
     from quadfield.scenario.loader import load_scenario
     from quadfield.sim.compile import as_plant
     from quadfield.sim.result import atomic_write, json_safe
@@ -367,25 +358,22 @@ def compare(
         chosen = [as_plant(name, "--plants", None).value for name in names]
         if len(chosen) < 2 or len(set(chosen)) != len(chosen):
             raise InputError("--plants", None, f"'{plants}': give two plants or more, each once")
-        writes = "the overlays, metrics.json and comparison.json"
-        with OutputFolder(out, force=force, writes=writes, command="compare") as unit:
-            sc = load_scenario(scenario, set_ or [])
-            results = [simulate(sc, plant) for plant in chosen]
-            table = {
-                plant: deviation(results[0], r)
-                for plant, r in zip(chosen[1:], results[1:], strict=True)
-            }
-            metrics = {r.plant: r.metrics for r in results}
-            for name, data in (("metrics.json", metrics), ("comparison.json", table)):
-                text = json.dumps(json_safe({"reference": chosen[0], name[:-5]: data}), indent=2)
-                atomic_write(unit.path / name, lambda f, text=text: f.write(text + "\n"))
-            _compare_figures(results, unit.path)
-            unit.commit({"scenario": sc.name, "plants": chosen})
     except InputError as exc:
         _fail(exc)
-    except OSError as exc:
-        _complain("error:", _write_failure(exc, out))
-        raise typer.Exit(code=1) from None
+    writes = "the overlays, metrics.json and comparison.json"
+    with _output_unit(out, force, writes, "compare") as unit:
+        sc = load_scenario(scenario, set_ or [])
+        results = [simulate(sc, plant) for plant in chosen]
+        table = {
+            plant: deviation(results[0], r)
+            for plant, r in zip(chosen[1:], results[1:], strict=True)
+        }
+        metrics = {r.plant: r.metrics for r in results}
+        for name, data in (("metrics.json", metrics), ("comparison.json", table)):
+            text = json.dumps(json_safe({"reference": chosen[0], name[:-5]: data}), indent=2)
+            atomic_write(unit.path / name, lambda f, text=text: f.write(text + "\n"))
+        _compare_figures(results, unit.path)
+        unit.commit({"scenario": sc.name, "plants": chosen})
     grid = Table(title=Text(printable(f"{sc.name}: largest deviation from {chosen[0]}")))
     grid.add_column("signal")
     for plant in chosen[1:]:
