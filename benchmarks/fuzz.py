@@ -36,7 +36,6 @@ import collections
 import datetime as _dt
 import json
 import random
-import subprocess
 import sys
 import threading
 import time
@@ -50,6 +49,8 @@ sys.path.insert(0, str(REPO / "tests" / "fuzz"))
 
 import drivers  # noqa: E402
 import hostile  # noqa: E402
+
+from run import git_revision  # noqa: E402  (benchmarks/run.py, beside this script)
 
 WEIGHTS = {
     "malformed_toml": 6,
@@ -183,19 +184,6 @@ def table(counts: dict[str, collections.Counter]) -> str:
     return "\n".join(lines)
 
 
-def _git_commit() -> str | None:
-    try:
-        done = subprocess.run(
-            ["git", "-C", str(REPO), "rev-parse", "HEAD"],
-            capture_output=True,
-            text=True,
-            timeout=10,
-        )
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return done.stdout.strip() or None
-
-
 def main(argv: list[str] | None = None) -> int:
     """Run the campaign; 1 when any case failed, else 0."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -254,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
 
     report = {
         "when": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
-        "commit": _git_commit(),
+        "commit": (git_revision() or {}).get("commit"),
         "count": args.count,
         "seed": args.seed,
         "cases": len(cases),
