@@ -400,6 +400,132 @@ def _compare_figures(results: list, folder: Path) -> None:
 
 
 @app.command()
+def video(
+    source: Annotated[
+        str,
+        typer.Argument(
+            help="A built-in scenario, a TOML file, or a folder written by `run`.",
+            metavar="SCENARIO|RESULT_DIR",
+        ),
+    ],
+    out: Annotated[
+        Path | None,
+        typer.Option(help="The video file, .mp4 or .gif [default: out/video/NAME.mp4]."),
+    ] = None,
+    camera: Annotated[
+        str, typer.Option(help="follow: chase the vehicle; overview: fixed, the whole scene.")
+    ] = "follow",
+    speed: Annotated[
+        float, typer.Option(help="Flight seconds per video second (2: twice real time).")
+    ] = 1.0,
+    plant: Annotated[
+        str,
+        typer.Option(help="The plant a scenario is flown on first.", metavar="model|chain|mujoco"),
+    ] = "mujoco",
+    set_: SetOption = None,
+    fps: Annotated[float, typer.Option(help="Frames per second.")] = 30.0,
+    width: Annotated[int, typer.Option(help="Frame width (pixels, even).")] = 1280,
+    height: Annotated[int, typer.Option(help="Frame height (pixels, even).")] = 720,
+    force: Annotated[bool, typer.Option("--force", help="Replace an existing --out file.")] = False,
+) -> None:
+    """Render a flight in 3D into an MP4 or GIF (MuJoCo's renderer, offscreen): the vehicle,
+    the obstacles, the path so far, the goal and the laser rays of the run's scans. A scenario
+    is flown first (--plant); a folder of `run` is shown as it was flown (no laser rays)."""
+    from quadfield.sim.compile import as_plant
+    from quadfield.viz import video as renderer
+
+    try:
+        renderer.check_camera(camera)
+        for name, value, most in (("--speed", speed, 1e6), ("--fps", fps, renderer.MAX_FPS)):
+            renderer.check_positive(value, name, most)
+        renderer.check_side(width, "width"), renderer.check_side(height, "height")
+        as_plant(plant, "--plant", None)
+        if out is not None:
+            _video_target(out, force)
+        renderer.gl_backend()  # before MuJoCo is imported, and before a long flight
+        result = _video_source(source, plant, set_ or [])
+        target = _video_target(out or Path("out/video") / renderer.default_name(result), force)
+        info = _render_with_progress(
+            lambda progress: renderer.render_video(
+                result, target, camera, speed, fps, width, height, progress
+            )
+        )
+    except InputError as exc:
+        _fail(exc)
+    except renderer.RenderBackendError as exc:
+        _complain("error:", str(exc))
+        raise typer.Exit(code=1) from None
+    except OSError as exc:
+        _complain("error:", f"cannot write '{exc.filename or out}': {exc.strerror or exc}")
+        raise typer.Exit(code=1) from None
+    _say(
+        f"wrote {info.path}: {info.frames} frames, {info.duration_s:.2f} s at {info.fps:g} fps, "
+        f"{info.width}x{info.height}, camera {info.camera}, speed {info.speed:g}"
+    )
+
+
+def _video_target(out: Path, force: bool) -> Path:
+    """``out`` when ``video`` may write it: a .mp4 or .gif file that is absent, or present
+    and ``force`` given; else ``InputError``."""
+    from quadfield.viz.video import check_target
+
+    target = check_target(out)
+    if os.path.lexists(target) and not force:
+        raise InputError("--out", None, f"'{out}' exists: give --force to replace it")
+    return target
+
+
+def _video_source(source: str, plant: str, sets: list[str]) -> Any:
+    """The Result ``video`` shows: a folder of ``run`` read back, or the scenario flown."""
+    from quadfield.viz.video import result_from_folder
+
+    if Path(source).is_dir():
+        if sets:
+            raise InputError("--set", None, "changes a scenario: a run folder is shown as flown")
+        return result_from_folder(source)
+    looks_like_folder = source.endswith(os.sep) or (
+        os.sep in source and not source.endswith(".toml")
+    )
+    if looks_like_folder and not os.path.lexists(source):
+        raise InputError(f"run folder '{source}'", None, "no such folder")
+    from quadfield.scenario.loader import load_scenario
+    from quadfield.sim.simulation import RunInterrupted, simulate
+
+    sc = load_scenario(source, sets)
+    try:
+        return _simulate_with_progress(sc, plant, simulate)
+    except RunInterrupted:
+        raise KeyboardInterrupt from None
+
+
+def _render_with_progress(render: Any) -> Any:
+    """``render(progress)`` with a progress bar of the frames on a terminal (none when
+    standard error is not one)."""
+    if not err_console.is_terminal:
+        return render(None)
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    with Progress(
+        TextColumn("[bold]rendering"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=err_console,
+        transient=True,
+    ) as bar:
+        task = bar.add_task("rendering", total=None)
+        return render(lambda done, total: bar.update(task, completed=done, total=total))
+
+
+@app.command()
 def scenarios() -> None:
     """List the built-in scenarios."""
     from quadfield.scenario.loader import builtin_names, load_scenario
