@@ -16,6 +16,11 @@ scenario's ``dt_s``), so what it computes is independent of ``model.dynamics``.
 The state is read back as the model's 12: position and world-frame velocity from the free
 joint, roll-pitch-yaw from the quaternion (yaw kept continuous from the previous reading), body
 rates from the joint's angular velocity (body frame).
+
+The laser's rays are cast by MuJoCo (``mj_multiRay``, ``MujocoPlant.cast_rays``) against the
+obstacle geoms, the vehicle's own body excluded, from the pose the controller reads at the tick;
+the measurement (noise, dropouts, range limits), the estimate and the scan log are the compiled
+ones of ``sensors.laser`` (``take_scan``), shared with the other plants.
 """
 
 from __future__ import annotations
@@ -27,6 +32,9 @@ import numpy as np
 from numba import njit
 
 from quadfield.model import state as S
+from quadfield.model.frames import Trig
+from quadfield.sensors.laser import world_directions
+from quadfield.world.shapes import nearest
 
 INFINITE_HALF_LENGTH_M = 2e6
 """Half length of the cylinder that stands for an infinite one (m): past the world's domain."""
@@ -184,6 +192,23 @@ def apply_wrench(qpos: np.ndarray, qvel: np.ndarray, vp, out: np.ndarray) -> Non
     out[5] = R20 * tx + R21 * ty + R22 * tz
 
 
+@njit(cache=True, error_model="numpy")
+def ranges_from_rays(
+    dist: np.ndarray, cutoff_m: float, inside: bool, true_ranges: np.ndarray
+) -> None:
+    """True ranges (m) (n_rays,) from MuJoCo's ray distances ``dist`` (n_rays,) (m, -1 for no
+    hit): ``inf`` for no hit or a hit beyond ``cutoff_m`` (m) (MuJoCo culls only whole geoms by
+    the cutoff), and 0 for every ray when the origin is ``inside`` or on an obstacle, as
+    ``world.shapes.cast_ray`` reads it (MuJoCo does not see a solid geom from inside it)."""
+    for j in range(dist.shape[0]):
+        t = dist[j]
+        if inside:
+            t = 0.0
+        elif t < 0.0 or t > cutoff_m:
+            t = np.inf
+        true_ranges[j] = t
+
+
 class MujocoPlant:
     """The scenario's vehicle and obstacles in MuJoCo, stepped under held inputs."""
 
@@ -194,6 +219,7 @@ class MujocoPlant:
 
         self.mujoco = mujoco
         self.vp = vp
+        self.kinds, self.data_W = kinds, data
         self.xml = scene_mjcf(vp, kinds, data, dt_s, radius_m)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
@@ -201,6 +227,13 @@ class MujocoPlant:
         self.qpos = self.data.qpos[0:7]
         self.qvel = self.data.qvel[0:6]
         self.xfrc = self.data.xfrc_applied[self.body]
+        self.ctrl = self.data.ctrl
+        # the laser's buffers (made at the first scan) and the ray call's form: MuJoCo 3.2 and
+        # later take an optional array of surface normals before the ray count
+        self._rays: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._pnt = np.zeros(3)
+        self._group = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)  # obstacles: geom group 0
+        self._with_normal = "normal" in (mujoco.mj_multiRay.__doc__ or "")
         # drag or a rotor gyroscopic term: a wrench recomputed at every step (held within it)
         self.state_terms = (
             any(
@@ -221,12 +254,40 @@ class MujocoPlant:
         """``n_steps`` MuJoCo steps under the inputs U1..U4 (N) held (the wrench recomputed
         from the state at every step), then the model state read back into ``x`` (12,)."""
         step, m, d = self.mujoco.mj_step, self.model, self.data
-        qpos, qvel, xfrc, vp = self.qpos, self.qvel, self.xfrc, self.vp
-        ctrl = d.ctrl
+        qpos, qvel, xfrc, vp, ctrl = self.qpos, self.qvel, self.xfrc, self.vp, self.ctrl
         ctrl[0], ctrl[1] = U1, vp.arm_length_m * U2
         ctrl[2], ctrl[3] = vp.arm_length_m * U3, vp.yaw_moment_coeff_m * U4
-        for _ in range(n_steps):
-            if self.state_terms:
+        if self.state_terms:
+            for _ in range(n_steps):
                 apply_wrench(qpos, qvel, vp, xfrc)
+                step(m, d)
+        elif n_steps == 1:
             step(m, d)
+        else:
+            step(m, d, n_steps)
         read_state(qpos, qvel, x[S.PSI], x)
+
+    def cast_rays(self, px: float, py: float, pz: float, tr: Trig, dirs_B: np.ndarray,
+                  cutoff_m: float, true_ranges: np.ndarray) -> None:  # fmt: skip
+        """The geometry of one laser scan, by MuJoCo: the true range (m) of every body-frame
+        ray ``dirs_B`` (n_rays, 3), turned by the attitude ``tr``, from the position p (m),
+        into ``true_ranges`` (n_rays,), cast by ``mj_multiRay`` against the obstacle geoms
+        (the vehicle's own body excluded) out to ``cutoff_m`` (m); ``inf`` for no hit, 0 for
+        every ray when p is inside or on an obstacle (``ranges_from_rays``). The static geoms
+        never move, so the rays need no kinematics pass: the pose is the one given."""
+        n = dirs_B.shape[0]
+        if self._rays is None or self._rays[0].shape[0] != n:
+            self._rays = (np.zeros((n, 3)), np.zeros(n, dtype=np.int32), np.zeros(n))
+        dirs_W, geomid, dist = self._rays
+        world_directions(tr, dirs_B, dirs_W)
+        pnt = self._pnt
+        pnt[0], pnt[1], pnt[2] = px, py, pz
+        vec = dirs_W.reshape(-1)
+        m, d, body, group = self.model, self.data, self.body, self._group
+        if self._with_normal:
+            self.mujoco.mj_multiRay(m, d, pnt, vec, group, 1, body, geomid, dist, None, n,
+                                    cutoff_m)  # fmt: skip
+        else:  # pragma: no cover - MuJoCo before 3.2
+            self.mujoco.mj_multiRay(m, d, pnt, vec, group, 1, body, geomid, dist, n, cutoff_m)
+        inside = nearest(self.kinds, self.data_W, px, py, pz)[1] <= 0.0
+        ranges_from_rays(dist, cutoff_m, inside, true_ranges)

@@ -7,11 +7,20 @@ controller's own state (U1, eta) advances inside the tick. Here the plant is eq.
 stepped by RK4 with the inputs held, so the sampled loop can be checked against the
 continuous one: as the period T goes to zero it converges to it at first order, since the
 held inputs differ from the continuous ones by O(T) at every instant (design §11).
+
+With the ``mujoco`` engine the laser's rays are cast by MuJoCo (``MujocoPlant.cast_rays``,
+from the state read at the tick) and measured, estimated and logged by the same compiled code
+as the model's (``sensors.laser.take_scan``), so a seed draws the same noise in the same order.
+
+The ticks are driven from Python; each compiled function the loop calls at every tick is called
+through its compiled entry point for the run's argument types (``_direct``), which skips numba's
+type dispatch (about 12 us for the run's nested records) and changes nothing in what is computed.
 """
 
 from __future__ import annotations
 
 import math
+from functools import partial
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -23,6 +32,7 @@ from quadfield.model import state as S
 from quadfield.model.dynamics import plant_derivative_trig
 from quadfield.model.frames import attitude_trig
 from quadfield.scenario.schema import Scenario, steps_ratio
+from quadfield.sensors.laser import ray_cutoff, take_scan
 from quadfield.sim import signals as G
 from quadfield.sim.closed_loop import R_UT1, control_tick
 from quadfield.sim.compile import compile_run
@@ -36,7 +46,7 @@ from quadfield.sim.driver import (
 )
 from quadfield.sim.integrators import rk4, rk4_work
 from quadfield.sim.result import Result
-from quadfield.sim.stages import KERNELS, LaserSensor, sample
+from quadfield.sim.stages import KERNELS, LaserSensor, model_view, sample
 from quadfield.sim.status import Plant, Reason, Status
 
 
@@ -74,6 +84,15 @@ def advance_held(system, x, dt, n_steps, work, xn) -> None:
         _held_step(system, 0.0, x, dt, work, xn)
         for i in range(x.shape[0]):
             x[i] = xn[i]
+
+
+@njit(cache=True, error_model="numpy")
+def _all_finite(x: np.ndarray) -> bool:
+    """Whether every entry of ``x`` (1D) is finite."""
+    for i in range(x.shape[0]):  # noqa: SIM110 - compiled: a loop, not a generator
+        if not math.isfinite(x[i]):
+            return False
+    return True
 
 
 def simulate_sampled(scenario: Scenario, control_period_s: float, engine: str = "model") -> Result:
@@ -119,7 +138,7 @@ def simulate_sampled(scenario: Scenario, control_period_s: float, engine: str = 
     forces = KERNELS[type(spec.allocation)].forces
     x = run.x0[: S.N_PLANT].copy()
     ctrl = run.x0[S.U1 : S.ETA + 1].copy()
-    advance = _engine(engine, run, x, where)
+    advance, scan_rays = _engine(engine, run, x, where)
     rows, metrics = run.outputs.rows, run.outputs.metrics
     _init_metrics(metrics)
     status, reason, value, t_reason = Status.COMPLETED, Reason.NONE, math.nan, math.nan
@@ -128,20 +147,34 @@ def simulate_sampled(scenario: Scenario, control_period_s: float, engine: str = 
     xs = np.zeros(S.N_EXTENDED)
     # the scanner's period in steps (0: exact sensing, nothing to sample)
     scan_every = sensor.params.scan_every if isinstance(sensor, LaserSensor) else 0
+    if scan_every and scan_rays is not None:  # the engine casts the rays itself
+        scan = _engine_scan(run, scan_rays)
+    else:
+        scan = partial(sample, sensor, spec=spec, scr=scr, out=run.outputs, rng=run.rng)
+    # the per-tick kernels through their entry points for this run's argument types
+    tick = _direct(control_tick, spec, ctrl, x, 0.0, period, scr)
+    forces = _direct(forces, spec.allocation, 0.0, 0.0, 0.0, 0.0)
+    finite_row = _direct(_finite_row, rows[0])
+    accumulate = _direct(
+        _accumulate, metrics, 0.0, period, x, scr.xm, scr.outs, 0.0, 0.0, spec.goal, cfg, False
+    )
+    plausibility = _direct(_plausibility, scr.xm, cfg)
+    diverged = _direct(_diverged, scr.xm, cfg)
+    all_finite = _direct(_all_finite, x)
     interrupted = False
     try:
         for k in range(n_ticks + 1):
             t = k * period
             last = k == n_ticks
-            xs[: S.N_PLANT], xs[S.U1 :] = x, ctrl
             if scan_every and (k * sub) % scan_every == 0:  # a scan is due at this tick
-                n_scans += sample(sensor, k * sub, xs, spec, scr, run.outputs, run.rng)
-            st, guard, rho, rho_s, U1, U2, U3, U4 = control_tick(spec, ctrl, x, t, period, scr)
+                xs[: S.N_PLANT], xs[S.U1 :] = x, ctrl
+                n_scans += scan(k * sub, xs)
+            st, guard, rho, rho_s, U1, U2, U3, U4 = tick(spec, ctrl, x, t, period, scr)
             F = forces(spec.allocation, U1, U2, U3, U4)
             bad_column = -1
             if k % every == 0 and n_rows < rows.shape[0]:
                 _record(rows[n_rows], t, scr.xm, rho, rho_s, U2, U3, U4, F, scr.report[R_UT1])
-                bad_column = _finite_row(rows[n_rows])
+                bad_column = finite_row(rows[n_rows])
                 if bad_column < 0:  # a row that is not finite is not stored
                     n_rows += 1
             if st != FL_OK:
@@ -150,15 +183,15 @@ def simulate_sampled(scenario: Scenario, control_period_s: float, engine: str = 
                     status, reason, value, t_reason = Status.SINGULAR, stop, stop_value, t
                 break
             f_min = min(F)
-            _accumulate(metrics, t, period, x, scr.xm, scr.outs, rho, f_min, spec.goal, cfg, last)
+            accumulate(metrics, t, period, x, scr.xm, scr.outs, rho, f_min, spec.goal, cfg, last)
             if status == Status.COMPLETED:
                 if rho <= 0.0:
                     status, reason, value, t_reason = Status.COLLIDED, Reason.COLLISION, rho, t
                 else:
-                    code, val = _plausibility(scr.xm, cfg)
+                    code, val = plausibility(scr.xm, cfg)
                     if code:
                         status, reason, value, t_reason = Status.IMPLAUSIBLE, Reason(code), val, t
-            code, val = _diverged(scr.xm, cfg)
+            code, val = diverged(scr.xm, cfg)
             if code or bad_column >= 0:
                 stop, stop_value = (
                     (Reason(code), val) if code else (Reason.NOT_FINITE_OUTPUT, float(bad_column))
@@ -172,7 +205,7 @@ def simulate_sampled(scenario: Scenario, control_period_s: float, engine: str = 
             x0_, y0_, z0_ = x[0], x[1], x[2]
             advance(x, U1, U2, U3, U4, sub)
             far = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
-            if not math.isfinite(float(x.sum())) or far > cfg.divergence_m:
+            if not all_finite(x) or far > cfg.divergence_m:
                 t = (k + 1) * period
                 finite = bool(np.all(np.isfinite(x)))
                 stop = Reason.TOO_FAR if finite else Reason.NOT_FINITE
@@ -199,9 +232,42 @@ def simulate_sampled(scenario: Scenario, control_period_s: float, engine: str = 
     return result
 
 
-def _engine(engine: str, run: Any, x0: np.ndarray, where: str) -> Any:
-    """``advance(x, U1, U2, U3, U4, n_steps)`` of the engine named ``engine``: the rigid-body
-    state ``x`` (12,) stepped ``n_steps`` steps of ``dt_s`` under the inputs (N) held."""
+def _direct(dispatcher: Any, *args: Any) -> Any:
+    """The compiled function ``dispatcher`` as its entry point for the numba types of ``args``
+    (compiled, or loaded from the kernel cache, here; nothing is run): called with arguments of
+    exactly those types it computes what the dispatcher would, without numba's type dispatch.
+    Without the JIT (``NUMBA_DISABLE_JIT=1``) the plain function itself."""
+    if not hasattr(dispatcher, "overloads"):
+        return dispatcher
+    sig = tuple(dispatcher.typeof_pyval(a) for a in args)
+    dispatcher.compile(sig)
+    return dispatcher.overloads[sig].entry_point
+
+
+def _engine_scan(run: Any, scan_rays: Any) -> Any:
+    """``scan(k, xs)``: a laser scan at step ``k`` of the state ``xs`` (14,) whose rays the
+    engine casts (``scan_rays(px, py, pz, tr, dirs_B, cutoff_m, true_ranges)``), measured,
+    estimated and logged as the compiled scanner does (``take_scan``, the run's generator);
+    returns the number of scans logged (0 or 1)."""
+    scr, rng = run.scratch, run.rng
+    sensor, plant, xm, ranges = run.spec.sensor, run.spec.plant, scr.xm, scr.ranges
+    lp, dirs_B, sense, scan_log = sensor.params, sensor.dirs_B, scr.sense, run.outputs.scan_log
+    cutoff = float(ray_cutoff(lp))
+
+    def scan(k: int, xs: np.ndarray) -> int:
+        model_view(plant, xs, xm)
+        tr = attitude_trig(xm[S.PHI], xm[S.THETA], xm[S.PSI])
+        scan_rays(xs[0], xs[1], xs[2], tr, dirs_B, cutoff, ranges)
+        return int(take_scan(k, xs, xm, tr, lp, dirs_B, rng, ranges, sense, scan_log))
+
+    return scan
+
+
+def _engine(engine: str, run: Any, x0: np.ndarray, where: str) -> tuple[Any, Any]:
+    """``(advance, scan_rays)`` of the engine named ``engine``: ``advance(x, U1, U2, U3, U4,
+    n_steps)`` steps the rigid-body state ``x`` (12,) ``n_steps`` steps of ``dt_s`` under the
+    inputs (N) held; ``scan_rays`` casts the laser's rays in the engine
+    (``MujocoPlant.cast_rays``), or is None where the compiled world casts them."""
     sc = run.scenario
     vp, dt = sc._vehicle, sc.dt_s
     if engine == "model":
@@ -210,14 +276,14 @@ def _engine(engine: str, run: Any, x0: np.ndarray, where: str) -> Any:
         def advance(x: np.ndarray, U1: float, U2: float, U3: float, U4: float, n: int) -> None:
             advance_held(HeldInputs(vp, U1, U2, U3, U4), x, dt, n, work, xn)
 
-        return advance
+        return advance, None
     if engine == "mujoco":
         from quadfield.physics.mujoco_plant import MujocoPlant
 
         world = run.spec.world
         plant = MujocoPlant(vp, world.kinds, world.data, dt, sc.navigation.radius_m)
         plant.reset(x0)
-        return plant.advance
+        return plant.advance, plant.cast_rays
     raise InputError(where, "engine", f"unknown engine {engine!r}; use model or mujoco")
 
 
