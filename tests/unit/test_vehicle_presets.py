@@ -81,12 +81,23 @@ def load_error(path: Path) -> InputError:
 
 def test_the_report_preset_holds_the_file_values():
     preset = load_preset("report")
-    assert preset_names() == ["report"]
+    assert preset_names() == ["authors", "report"]
     assert preset.params == VehicleParams(**{k: float(REPORT[k]) for k in FIELDS})
     assert all(type(v) is float for v in preset.params)
     assert preset.name == "report" and preset.physical is False
     assert preset.guessed == ("thrust_coeff_N_s2_per_rad2", "air_density_kg_per_m3")
     assert preset.notes == REPORT["notes"].strip() and preset.source == REPORT["source"]
+
+
+def test_the_authors_preset_is_the_report_vehicle_with_the_simulator_inertia():
+    """The report authors' Gazebo files differ from the table only in the inertia (design §6)."""
+    authors, report = load_preset("authors"), load_preset("report")
+    inertia = ("inertia_x_kg_m2", "inertia_y_kg_m2", "inertia_z_kg_m2")
+    assert tuple(getattr(authors.params, k) for k in inertia) == (0.02, 0.02, 0.04)
+    for k in FIELDS:
+        if k not in inertia:
+            assert getattr(authors.params, k) == getattr(report.params, k), k
+    assert authors.name == "authors" and authors.physical is False
 
 
 def test_a_preset_file_by_path_loads_and_takes_its_name_from_the_file(tmp_path):
@@ -163,7 +174,7 @@ def test_invalid_toml_and_unknown_preset(tmp_path):
     assert load_error(path).problem.startswith("invalid TOML")
     with pytest.raises(InputError) as info:
         load_preset("no-such-quad")
-    assert info.value.key == "vehicle.preset" and "available: report" in info.value.problem
+    assert info.value.key == "vehicle.preset" and "available: authors, report" in info.value.problem
     with pytest.raises(InputError, match="cannot read vehicle file"):
         load_preset(tmp_path / "absent.toml")
 

@@ -304,6 +304,27 @@ def _check_rotor_limits(scenario: Scenario) -> None:
         )
 
 
+def _check_saturation(scenario: Scenario, vp: VehicleParams) -> None:
+    """The thrust band must hold the hover thrust (the run starts hovering), and it cannot be
+    combined with a rotor clamp (both limit what reaches the plant, design §6)."""
+    sat = scenario.saturation
+    if sat is None:
+        return
+    if scenario.rotor_limits is not None:
+        raise ScenarioCheckError(
+            "saturation",
+            "cannot be combined with [rotor_limits]: give the limits as rotor forces or as "
+            "thrust and torques, not both",
+        )
+    weight = vp.mass_kg * vp.gravity_m_per_s2
+    if not sat.thrust_min_N < weight < sat.thrust_max_N:
+        raise ScenarioCheckError(
+            "saturation.thrust_max_N" if weight >= sat.thrust_max_N else "saturation.thrust_min_N",
+            f"the band [{sat.thrust_min_N:g}, {sat.thrust_max_N:g}] N must hold the hover "
+            f"thrust m g = {weight:.6g} N",
+        )
+
+
 def _check_navigation(scenario: Scenario) -> None:
     """The repulsion's influence distance must exceed its floor, or it turns into attraction."""
     nav = scenario.navigation
@@ -352,6 +373,7 @@ def check_scenario(scenario: Scenario) -> VehicleParams:
     _check_reference(scenario)
     _check_laser(scenario)
     _check_rotor_limits(scenario)
+    _check_saturation(scenario, vp)
     _check_navigation(scenario)
     _check_within_divergence(scenario)
     kinds, data = obstacle_arrays(scenario)

@@ -299,6 +299,15 @@ class RotorLimits(Strict):
     max_force_N: PositiveForce
 
 
+class Saturation(Strict):
+    """The controller's input limits (design §6): the thrust U1 within [thrust_min_N,
+    thrust_max_N] with anti-windup on eta, and each body torque within +-torque_max_N_m."""
+
+    thrust_min_N: Annotated[float, Field(strict=True, ge=0, le=MAX_FORCE_N)] = 0.0
+    thrust_max_N: PositiveForce
+    torque_max_N_m: PositiveForce | None = None
+
+
 class HoldReference(Strict):
     """Hold a point."""
 
@@ -382,6 +391,8 @@ class Scenario(Strict):
     tolerances: Tolerances = Tolerances()
     limits: Limits = Limits()
     rotor_limits: RotorLimits | None = None
+    saturation: Saturation | None = None
+    plant: Literal["model", "chain", "mujoco"] = "model"
 
     _vehicle: Any = PrivateAttr(default=None)
     _checked: tuple[Any, ...] = PrivateAttr(default=())

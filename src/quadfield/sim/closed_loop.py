@@ -18,7 +18,7 @@ from numba.extending import overload
 
 from quadfield.control.feedback_linearization import FL_OK
 from quadfield.model import state as S
-from quadfield.sim.stages import KERNELS
+from quadfield.sim.stages import KERNELS, advance_controller
 
 
 class LoopConfig(NamedTuple):
@@ -252,8 +252,5 @@ def control_tick(spec, ctrl, x_meas, t, period, scr) -> tuple:
     st = closed_loop_derivative(ClosedLoop(spec, scr), t, xs, np.empty(S.N_EXTENDED), True)
     if st != FL_OK:
         return st, rep[R_FAIL_VALUE], rep[R_RHO], rep[R_RHO_EST], 0.0, 0.0, 0.0, 0.0
-    Ut1 = rep[R_UT1]
-    # the dynamic extension with U1~ held: U1'' = U1~ integrated exactly over the period
-    ctrl[0] = ctrl[0] + period * ctrl[1] + 0.5 * period * period * Ut1
-    ctrl[1] = ctrl[1] + period * Ut1
+    advance_controller(spec.controller, ctrl, period, rep[R_UT1])
     return st, 0.0, rep[R_RHO], rep[R_RHO_EST], rep[R_U1], rep[R_U2], rep[R_U3], rep[R_U4]

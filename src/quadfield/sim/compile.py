@@ -40,10 +40,12 @@ from quadfield.sim.stages import (
     FeedbackLinearization,
     FieldPlanner,
     FieldSumPlanner,
+    InputSaturation,
     LaserSensor,
     ModelPlant,
     NoFilter,
     RotorClamp,
+    SaturatedFeedbackLinearization,
     TrackingPlanner,
 )
 from quadfield.sim.status import DIVERGENCE_FACTOR, Plant
@@ -159,6 +161,20 @@ def tracking_planner(scenario: Scenario) -> TrackingPlanner:
     return TrackingPlanner(build_reference(tr.reference), gains_c)
 
 
+def saturation_stages(
+    sat: Any, vp: Any, limits: Limits
+) -> tuple[SaturatedFeedbackLinearization, InputSaturation]:
+    """The controller and allocation records of a ``[saturation]`` table (N, N m): the thrust
+    band with anti-windup, and the torque bound as bounds on U2, U3 (over the arm length l) and
+    U4 (over the yaw moment coefficient d)."""
+    lo, hi = float(sat.thrust_min_N), float(sat.thrust_max_N)
+    tau = math.inf if sat.torque_max_N_m is None else float(sat.torque_max_N_m)
+    controller = SaturatedFeedbackLinearization(vp, limits.min_thrust_N, limits.min_cos, lo, hi)
+    arm, d = vp.arm_length_m, vp.yaw_moment_coeff_m
+    allocation = InputSaturation(lo, hi, tau / arm, tau / arm, tau / d if d > 0 else math.inf)
+    return controller, allocation
+
+
 def initial_state(scenario: Scenario, plant: Plant, vp: Any) -> np.ndarray:
     """Start at rest, hovering: U1 = m g, eta = 0 (model) or zero derivatives (chain), (14,)."""
     x0 = np.zeros(S.N_EXTENDED)
@@ -196,19 +212,24 @@ def compile_run(scenario: Scenario, plant: Any = Plant.MODEL) -> CompiledRun:
         planner = FieldSumPlanner(field_gains(scenario), goal)
     else:
         planner = FieldPlanner(field_gains(scenario), goal)
-    allocation: Allocation | RotorClamp = Allocation()
-    if scenario.rotor_limits is not None:
-        if kernel_plant == Plant.CHAIN:
+    for table in ("rotor_limits", "saturation"):
+        if getattr(scenario, table) is not None and kernel_plant == Plant.CHAIN:
             raise InputError(
                 where,
-                "rotor_limits",
-                "the chain plant integrates the command itself and has no rotors to limit; "
-                "fly it on the model plant",
+                table,
+                "the chain plant integrates the command itself and has no inputs to limit; "
+                "fly it on the model or mujoco plant",
             )
+    allocation: Allocation | RotorClamp | InputSaturation = Allocation()
+    if scenario.rotor_limits is not None:
         lim = scenario.rotor_limits
         allocation = RotorClamp(float(lim.min_force_N), float(lim.max_force_N))
     plant_stage = ModelPlant(vp) if kernel_plant == Plant.MODEL else ChainPlant(vp)
-    controller = FeedbackLinearization(vp, scenario.limits.min_thrust_N, scenario.limits.min_cos)
+    controller: FeedbackLinearization | SaturatedFeedbackLinearization
+    lims = scenario.limits
+    controller = FeedbackLinearization(vp, lims.min_thrust_N, lims.min_cos)
+    if scenario.saturation is not None:
+        controller, allocation = saturation_stages(scenario.saturation, vp, lims)
     cfg = loop_config(scenario, vp)
     spec = RunSpec(
         cfg, World(kinds, data), goal, sensor, planner, NoFilter(), controller, allocation,

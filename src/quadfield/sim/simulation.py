@@ -33,7 +33,7 @@ class RunInterrupted(KeyboardInterrupt):
 
 def simulate(
     scenario: Scenario,
-    plant: Plant | str = Plant.MODEL,
+    plant: Plant | str | None = None,
     progress: Callable[[float], None] | None = None,
 ) -> Result:
     """Run ``scenario`` on ``plant`` and return its Result.
@@ -41,18 +41,21 @@ def simulate(
     ``plant``: "model" (eq. 4 driven by the feedback-linearizing controller), "chain" (the
     ideal integrator chains x^(4) = v, psi'' = v4 of the report's fig. 6) or "mujoco" (the
     MuJoCo physics engine steps the rigid body, the controller sampled every ``dt_s`` with its
-    inputs held; ``sim.sampled``). All use the same guidance law. Only output steps are stored (every ``output_dt_s``, in s; rows (n, 25) in
-    SI units, see ``Result``). A scenario derived without validation (``model_copy``,
+    inputs held; ``sim.sampled``); None flies the scenario's own ``plant`` key ("model" unless
+    it names another). All use the same guidance law. Only output steps are stored (every
+    ``output_dt_s``, in s; rows (n, 25) in SI units, see ``Result``). A scenario derived without validation (``model_copy``,
     ``model_construct``) is validated first and refused with the message ``load_scenario``
     gives (``InputError``). Ctrl-C stops the run within about ``CHUNK_S`` and raises
     ``RunInterrupted`` holding the partial Result. ``progress``, if given, is called with the
     simulated time reached (s) after every chunk.
     """
+    scenario = checked(scenario)
+    if plant is None:  # the plant the scenario names (``plant``, "model" unless it says)
+        plant = scenario.plant
     if as_plant(plant) == Plant.MUJOCO:
         from quadfield.sim.sampled import simulate_sampled
 
-        checked_scenario = checked(scenario)
-        return simulate_sampled(checked_scenario, checked_scenario.dt_s, "mujoco")
+        return simulate_sampled(scenario, scenario.dt_s, "mujoco")
     run = compile_run(scenario, plant)
     carry = new_carry(run.x0, run.outputs.metrics)
     last_step = run.spec.config.n_steps

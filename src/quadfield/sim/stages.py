@@ -52,7 +52,7 @@ from quadfield.navigation.potential import (
     khatib_magnitude,
     repulsion,
 )
-from quadfield.sensors.laser import LaserParams, nearest_return, scan
+from quadfield.sensors.laser import LaserParams, cast_rays, ray_cutoff, take_scan
 from quadfield.world.shapes import nearest
 
 _kernel = njit(cache=True, error_model="numpy", inline="always")
@@ -128,6 +128,24 @@ class FeedbackLinearization(NamedTuple):
     """Singularity guard on |cos(phi)| and |cos(theta)|."""
 
 
+class SaturatedFeedbackLinearization(NamedTuple):
+    """Feedback linearization with the thrust held within a band, anti-windup on eta
+    (``[saturation]``, design §6): the law of ``FeedbackLinearization``; while U1 sits at a
+    bound, eta stops carrying it further out and U1~ stops winding eta up (conditional
+    integration)."""
+
+    vp: Any
+    """VehicleParams of the model the controller inverts."""
+    min_thrust_N: float
+    """Singularity guard on U1 (N)."""
+    min_cos: float
+    """Singularity guard on |cos(phi)| and |cos(theta)|."""
+    thrust_min_N: float
+    """Lower bound of U1 (N)."""
+    thrust_max_N: float
+    """Upper bound of U1 (N)."""
+
+
 class Allocation(NamedTuple):
     """Rotor forces from the inputs, eq. (3) corrected (E1); the inputs pass unchanged."""
 
@@ -143,6 +161,23 @@ class RotorClamp(NamedTuple):
     """Lowest rotor force (N)."""
     max_force_N: float
     """Highest rotor force (N)."""
+
+
+class InputSaturation(NamedTuple):
+    """The inputs clamped before the plant (``[saturation]``, design §6): U1 to its band,
+    each body torque (l U2, l U3, d U4) to +-torque_max; the rotor forces are those of the
+    clamped inputs."""
+
+    thrust_min_N: float
+    """Lowest thrust U1 (N)."""
+    thrust_max_N: float
+    """Highest thrust U1 (N)."""
+    U2_max_N: float
+    """|U2| bound (N): the roll torque bound over the arm length (inf: none)."""
+    U3_max_N: float
+    """|U3| bound (N): the pitch torque bound over the arm length (inf: none)."""
+    U4_max_N: float
+    """|U4| bound (N): the yaw torque bound over the yaw moment coefficient (inf: none)."""
 
 
 class ModelPlant(NamedTuple):
@@ -180,27 +215,14 @@ def _sense_exact(sensor, t, outs, spec, scr, want) -> tuple:
 
 @njit(cache=True, error_model="numpy")
 def _laser_scan(k, x, xm, sensor, world, sense, ranges, scan_log, rng) -> int:
-    """One scan at step ``k`` from position x[:3] and the attitude in ``xm``: the estimate into
-    ``sense``, the scan into ``scan_log`` when it is one to keep; noise and dropouts from the
-    run's own generator ``rng``. Returns 1 when logged."""
+    """One scan at step ``k`` from position x[:3] and the attitude in ``xm``: its rays cast by
+    ``world.shapes`` (``cast_rays``), then the measurement, the estimate into ``sense`` and the
+    log (``take_scan``, shared with the ``mujoco`` plant's own ray casting); noise and dropouts
+    from the run's own generator ``rng``. Returns 1 when logged."""
     lp = sensor.params
     tr = attitude_trig(xm[S.PHI], xm[S.THETA], xm[S.PSI])
-    scan(x[0], x[1], x[2], tr, sensor.dirs_B, world.kinds, world.data, lp, rng, ranges)
-    rho_real, gx, gy, gz = nearest_return(ranges, sensor.dirs_B, tr, lp)
-    sense[0], sense[1], sense[2], sense[3] = rho_real, gx, gy, gz
-    scan_index = k // lp.scan_every
-    if scan_index % lp.keep_every != 0:
-        return 0
-    slot = scan_index // lp.keep_every
-    if slot >= scan_log.shape[0]:
-        return 0
-    scan_log[slot, 0] = k * lp.dt_s
-    for i in range(3):
-        scan_log[slot, 1 + i] = x[i]
-        scan_log[slot, 4 + i] = xm[S.PHI + i]
-    for j in range(ranges.shape[0]):
-        scan_log[slot, 7 + j] = ranges[j]
-    return 1
+    cast_rays(x[0], x[1], x[2], tr, sensor.dirs_B, world.kinds, world.data, ray_cutoff(lp), ranges)
+    return take_scan(k, x, xm, tr, lp, sensor.dirs_B, rng, ranges, sense, scan_log)
 
 
 @_kernel
@@ -308,6 +330,42 @@ def _no_state_derivative(ctrl, xs, Ut1, out) -> None:
     return
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _pushing_out(U1, rate, lo, hi) -> bool:
+    """Whether U1 (N) sits at a bound of [lo, hi] (N) and ``rate`` drives it further out."""
+    return (hi <= U1 and rate > 0.0) or (lo >= U1 and rate < 0.0)
+
+
+@_kernel
+def _saturated_state_derivative(ctrl, xs, Ut1, out) -> None:
+    # conditional integration: at a bound U1 stops where eta would carry it out, and eta stops
+    # where U1~ would wind it further out; otherwise the dynamic extension of eq. (15)
+    lo, hi, U1, eta = ctrl.thrust_min_N, ctrl.thrust_max_N, xs[S.U1], xs[S.ETA]
+    out[S.U1] = 0.0 if _pushing_out(U1, eta, lo, hi) else eta
+    out[S.ETA] = 0.0 if _pushing_out(U1, Ut1, lo, hi) and eta * Ut1 >= 0.0 else Ut1
+
+
+@_kernel
+def _fl_advance(ctrl, state, period, Ut1) -> None:
+    # the dynamic extension with U1~ held: U1'' = U1~ integrated exactly over the period
+    state[0] = state[0] + period * state[1] + 0.5 * period * period * Ut1
+    state[1] = state[1] + period * Ut1
+
+
+@_kernel
+def _saturated_advance(ctrl, state, period, Ut1) -> None:
+    # the held tick of the saturated extension: eta frozen while U1~ winds it out at a bound,
+    # U1 integrated and clamped to the band
+    lo, hi, U1, eta = ctrl.thrust_min_N, ctrl.thrust_max_N, state[0], state[1]
+    if _pushing_out(U1, Ut1, lo, hi) and eta * Ut1 >= 0.0:
+        Ut1 = 0.0
+    if _pushing_out(U1, eta, lo, hi):
+        state[1] = eta + period * Ut1
+        return
+    state[0] = min(max(U1 + period * eta + 0.5 * period * period * Ut1, lo), hi)
+    state[1] = eta + period * Ut1
+
+
 # ---------------------------------------------------------------------------------------------
 # allocations: ``allocate`` -> the inputs the plant gets (N); ``forces`` -> F1..F4 (N)
 
@@ -340,6 +398,28 @@ def _forces_clamp(alloc, U1, U2, U3, U4) -> tuple:
     # the applied inputs' forces, clamped again so rounding in the round trip never leaves
     # the band
     return _clamped_forces(alloc.min_force_N, alloc.max_force_N, U1, U2, U3, U4)
+
+
+@njit(cache=True, error_model="numpy")
+def _saturated_inputs(alloc, U1, U2, U3, U4) -> tuple:
+    """The inputs (N) clamped to the record's bounds (N)."""
+    return (
+        min(max(U1, alloc.thrust_min_N), alloc.thrust_max_N),
+        min(max(U2, -alloc.U2_max_N), alloc.U2_max_N),
+        min(max(U3, -alloc.U3_max_N), alloc.U3_max_N),
+        min(max(U4, -alloc.U4_max_N), alloc.U4_max_N),
+    )
+
+
+@_kernel
+def _allocate_saturated(alloc, U1, U2, U3, U4) -> tuple:
+    return _saturated_inputs(alloc, U1, U2, U3, U4)
+
+
+@_kernel
+def _forces_saturated(alloc, U1, U2, U3, U4) -> tuple:
+    U1s, U2s, U3s, U4s = _saturated_inputs(alloc, U1, U2, U3, U4)
+    return forces_from_inputs(U1s, U2s, U3s, U4s)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -446,9 +526,18 @@ KERNELS: dict[type, SimpleNamespace] = {
         # on a linearized plant (the chain) the controller only shows its inputs
         control_linearized=_control_fl_shown,
         state_derivative_linearized=_no_state_derivative,
+        advance=_fl_advance,
+    ),
+    SaturatedFeedbackLinearization: _kernels(
+        control=_control_fl,
+        state_derivative=_saturated_state_derivative,
+        control_linearized=_control_fl_shown,
+        state_derivative_linearized=_no_state_derivative,
+        advance=_saturated_advance,
     ),
     Allocation: _kernels(allocate=_allocate_plain, forces=_forces_plain),
     RotorClamp: _kernels(allocate=_allocate_clamp, forces=_forces_clamp),
+    InputSaturation: _kernels(allocate=_allocate_saturated, forces=_forces_saturated),
     ModelPlant: _kernels(
         linearized=False,
         observe=_observe_model,
@@ -471,8 +560,8 @@ SLOTS: dict[str, tuple[type, ...]] = {
     "sensor": (ExactSensor, LaserSensor),
     "planner": (FieldPlanner, FieldSumPlanner, TrackingPlanner),
     "filter": (NoFilter,),
-    "controller": (FeedbackLinearization,),
-    "allocation": (Allocation, RotorClamp),
+    "controller": (FeedbackLinearization, SaturatedFeedbackLinearization),
+    "allocation": (Allocation, RotorClamp, InputSaturation),
     "plant": (ModelPlant, ChainPlant),
 }
 """The loop's slots in block-diagram order and the records each accepts."""
@@ -529,4 +618,11 @@ model_view = _slot(
     "model_view",
     "plant, xs, xm",
     """The model's 14 signals (``model.state`` layout, SI) of the state ``xs`` into ``xm``.""",
+)
+advance_controller = _slot(
+    "advance_controller",
+    "advance",
+    "ctrl, state, period, Ut1",
+    """The controller's own state ``state`` = [U1 (N), eta (N/s)] advanced in place over one
+    held tick of ``period`` (s) with U1~ = ``Ut1`` (N/s^2) held (the sampled loop).""",
 )
