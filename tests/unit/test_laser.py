@@ -4,7 +4,9 @@ Ray patterns are checked against their definition (count, unit length, spacing, 
 view); scans against worlds whose ranges are known in closed form (a sphere or a wall ahead
 and behind, the vehicle turned by a rotation built here from elementary rotations, not from
 quadfield.model.frames); the noise and the dropouts against their distributions over many
-rays (within 4 standard errors); the nearest return against a plain minimum over the rays.
+rays (within 4 standard errors); the nearest return against a plain minimum over the rays; the
+scan split into its geometry (``cast_rays``) and its measurement (``measure``) against the
+one-loop definition of a scan, bit for bit, draws included.
 """
 
 from __future__ import annotations
@@ -16,17 +18,21 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from quadfield.model.frames import attitude_trig
+from quadfield.model.frames import attitude_trig, rotation_from_trig
 from quadfield.navigation.potential import FieldGains, khatib_magnitude
 from quadfield.sensors.laser import (
     BELOW_MIN_CONTACT,
     BELOW_MIN_IGNORE,
     LaserParams,
+    cast_rays,
+    measure,
     nearest_return,
+    ray_cutoff,
     ray_directions_B,
     scan,
 )
 from quadfield.world.shapes import (
+    cast_ray,
     row_for_cylinder,
     row_for_halfspace,
     row_for_sphere,
@@ -538,3 +544,92 @@ def test_ring_estimate_of_a_wall_is_within_the_discretisation_bound():
             assert d - 1e-12 <= rho <= d / math.cos(math.pi / n) + 1e-12
             angle = math.acos(min(1.0, float(np.dot(g, normal))))
             assert angle <= math.pi / n + 1e-9
+
+
+# ---------------------------------------------------------------------------------------------
+# the scan as geometry then measurement
+
+
+def interleaved_scan(p, tr, dirs, world, lp, rng) -> np.ndarray:
+    """The scan as one loop over the rays, each cast and then measured before the next (the
+    scanner's definition, design §10.2): per ray a uniform draw for the dropout when
+    p > 0, then a normal draw for the noise when the ray returned and sigma > 0."""
+    kinds, data = world
+    R = rotation_from_trig(tr)
+    out = np.empty(dirs.shape[0])
+    for j, (bx, by, bz) in enumerate(dirs):
+        dx = R[0] * bx + R[1] * by + R[2] * bz
+        dy = R[3] * bx + R[4] * by + R[5] * bz
+        dz = R[6] * bx + R[7] * by + R[8] * bz
+        t = cast_ray(kinds, data, *p, dx, dy, dz, lp.max_range_m + 6.0 * lp.noise_std_m)[0]
+        if lp.dropout_probability > 0.0 and rng.random() < lp.dropout_probability:
+            t = math.inf
+        if math.isfinite(t) and lp.noise_std_m > 0.0:
+            t = max(t + lp.noise_std_m * rng.standard_normal(), 0.0)
+        out[j] = math.inf if t > lp.max_range_m else t
+    return out
+
+
+def random_world(rng: np.random.Generator):
+    shapes = [row_for_sphere(rng.uniform(-4, 4, 3), rng.uniform(0.3, 2.0)) for _ in range(3)]
+    shapes.append(row_for_cylinder(rng.uniform(-4, 4, 3), rng.normal(size=3), 0.5))
+    shapes.append(row_for_halfspace((0, 0, rng.uniform(-6, -2)), (0, 0.1, 1)))
+    return world_from_shapes(shapes)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    noise=st.sampled_from([0.0, 0.01, 0.3]),
+    dropout=st.sampled_from([0.0, 0.05, 0.5]),
+    max_range=st.floats(0.5, 12.0),
+)
+def test_scan_is_cast_rays_then_measure_with_the_draws_of_the_one_loop_scan(
+    seed, noise, dropout, max_range
+):
+    """``scan`` (and ``cast_rays`` then ``measure``) equals the one-loop scan bit for bit, with
+    the generator left in the same state: the same draws in the same order."""
+    rng = np.random.default_rng(seed)
+    world = random_world(rng)
+    dirs = ray_directions_B(int(rng.integers(1, 40)), int(rng.integers(1, 8)), TWO_PI, 2.0)
+    lp = params(noise_std_m=noise, dropout_probability=dropout, max_range_m=max_range)
+    p = tuple(float(v) for v in rng.uniform(-3, 3, 3))
+    tr = attitude_trig(*map(float, rng.uniform(-1.3, 1.3, 3)))
+    g1, g2, g3 = (np.random.default_rng(seed + 1) for _ in range(3))
+    expected = interleaved_scan(p, tr, dirs, world, lp, g1)
+    got = np.empty(len(dirs))
+    scan(*p, tr, dirs, *world, lp, g2, got)
+    assert np.array_equal(got, expected)
+    true = np.empty(len(dirs))
+    cast_rays(*p, tr, dirs, *world, ray_cutoff(lp), true)
+    split = np.empty(len(dirs))
+    measure(true, lp, g3, split)
+    assert np.array_equal(split, expected)
+    assert g1.random() == g2.random() == g3.random()
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    noise=st.sampled_from([0.0, 0.02]),
+    dropout=st.sampled_from([0.0, 0.2]),
+)
+def test_measure_follows_its_definition_on_any_true_ranges(seed, noise, dropout):
+    """True ranges of every sort (none, zero, below the minimum, near and beyond the maximum):
+    the measurement is the definition's, computed here ray by ray; in place as well."""
+    rng = np.random.default_rng(seed)
+    true = rng.choice([0.0, 0.05, 2.0, 9.99, 10.0, 10.01, 10.1, math.inf], size=64)
+    true = true + rng.uniform(0, 1e-3, 64) * (true < 9.0)
+    lp = params(noise_std_m=noise, dropout_probability=dropout)
+    ref, g_ref = np.empty(64), np.random.default_rng(seed)
+    for j, t in enumerate(true):
+        if dropout > 0 and g_ref.random() < dropout:
+            t = math.inf
+        if math.isfinite(t) and noise > 0:
+            t = max(t + noise * g_ref.standard_normal(), 0.0)
+        ref[j] = math.inf if t > 10.0 else t
+    out = np.empty(64)
+    measure(true, lp, np.random.default_rng(seed), out)
+    assert np.array_equal(out, ref)
+    measure(true, lp, np.random.default_rng(seed), true)
+    assert np.array_equal(true, ref)

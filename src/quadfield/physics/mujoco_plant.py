@@ -234,6 +234,7 @@ class MujocoPlant:
         self._pnt = np.zeros(3)
         self._group = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)  # obstacles: geom group 0
         self._with_normal = "normal" in (mujoco.mj_multiRay.__doc__ or "")
+        mujoco.mj_forward(self.model, self.data)  # the static geoms placed for the rays
         # drag or a rotor gyroscopic term: a wrench recomputed at every step (held within it)
         self.state_terms = (
             any(
