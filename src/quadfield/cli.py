@@ -477,7 +477,7 @@ def _video_target(out: Path, force: bool) -> Path:
 
 def _video_source(source: str, plant: str, sets: list[str]) -> Any:
     """The Result ``video`` shows: a folder of ``run`` read back, or the scenario flown."""
-    from quadfield.viz.video import result_from_folder
+    from quadfield.viz.video import check_scene, result_from_folder
 
     if Path(source).is_dir():
         if sets:
@@ -492,6 +492,7 @@ def _video_source(source: str, plant: str, sets: list[str]) -> Any:
     from quadfield.sim.simulation import RunInterrupted, simulate
 
     sc = load_scenario(source, sets)
+    check_scene(sc)  # before the flight: a scene MuJoCo cannot build is refused at once
     try:
         return _simulate_with_progress(sc, plant, simulate)
     except RunInterrupted:

@@ -132,6 +132,9 @@ def gl_backend() -> str:
         return _backend
     user = os.environ.get("MUJOCO_GL", "").strip().lower()
     if user:
+        problem = _probe(user)
+        if problem is not None:
+            raise RenderBackendError(_no_backend(f"{user} (set by the user: {problem})"))
         _backend = user
         return user
     tried = []
@@ -210,6 +213,8 @@ class _Layout:
     goal: int
     start: int
     vehicle: range
+    box: tuple[np.ndarray, np.ndarray]
+    """The view box (low (3,), high (3,)) (m): start, goal, path, bounded obstacles, floor."""
 
 
 def _vehicle_geoms(arm_m: float) -> str:
@@ -298,7 +303,7 @@ def display_mjcf(result: Any, width: int = 1280, height: int = 720) -> tuple[str
     geoms = obstacle_geoms(kinds, shown)
     for i in planes:  # a half-space: a plane square of the box's diagonal, seen from its side
         geoms[i] = geoms[i].replace('size="0 0 1"', f'size="{size!r} {size!r} {0.05 * size!r}"')
-    half = 0.75 * float(max(high[0] - low[0], high[1] - low[1])) + 0.5 * size
+    half = 0.5 * float(max(high[0] - low[0], high[1] - low[1])) + 0.25 * size
     cell = 10.0 ** math.floor(math.log10(max(half / 5.0, 1e-3)))
     arm = float(sc._vehicle.arm_length_m)
     r_goal = max(float(sc.tolerances.goal_m), arm)
@@ -347,7 +352,7 @@ def display_mjcf(result: Any, width: int = 1280, height: int = 720) -> tuple[str
     )
     n = len(geoms)
     n_vehicle = _vehicle_geoms(arm).count("<geom")
-    layout = _Layout(0, range(1, 1 + n), 1 + n, 2 + n, range(4 + n, 4 + n + n_vehicle))
+    layout = _Layout(0, range(1, 1 + n), 1 + n, 2 + n, range(4 + n, 4 + n + n_vehicle), (low, high))
     return xml, layout
 
 
@@ -395,6 +400,68 @@ def _path_points(flight: _Flight, size: float) -> np.ndarray:
     return keep
 
 
+def _build(mujoco: Any, xml: str, name: str, obstacles: range) -> Any:
+    """``mujoco.MjModel`` of ``xml``; MuJoCo's refusal as one ``InputError`` naming the
+    scenario ``name`` and, where MuJoCo names a geom, the obstacle (``obstacles``: their
+    geom ids)."""
+    try:
+        return mujoco.MjModel.from_xml_string(xml)
+    except ValueError as exc:
+        text = " ".join(str(exc).split())
+        found = re.search(r"\bid (\d+)", text)
+        problem = re.sub(r"^Error: ", "", text.split(" Element name")[0])
+        geom = int(found.group(1)) if found else -1
+        if geom in obstacles:
+            problem += f" (obstacles.{geom - obstacles.start})"
+        raise InputError(
+            f"scenario '{name}'", None, f"MuJoCo cannot build it: {problem[:300]}"
+        ) from None
+
+
+def check_scene(scenario: Any) -> None:
+    """Raise ``InputError`` (one line) when MuJoCo cannot build the obstacles of
+    ``scenario`` (a Scenario), before anything is flown."""
+    import mujoco
+
+    from quadfield.physics.mujoco_plant import obstacle_geoms
+    from quadfield.world.obstacles import world_arrays
+
+    kinds, data = world_arrays(scenario.obstacles)
+    low = np.full(3, -1.0)
+    shown, planes = _display_world(kinds, data, low, -low)
+    geoms = obstacle_geoms(kinds, shown)
+    for i in planes:
+        geoms[i] = geoms[i].replace('size="0 0 1"', 'size="1 1 1"')
+    xml = '<mujoco><worldbody><geom type="sphere" size="1"/>' + "".join(geoms)
+    _build(mujoco, xml + "</worldbody></mujoco>", scenario.name, range(1, 1 + len(geoms)))
+
+
+def camera_axes(azimuth_deg: float, elevation_deg: float) -> tuple[np.ndarray, ...]:
+    """(forward, right, up) unit vectors of MuJoCo's free camera at ``azimuth_deg`` and
+    ``elevation_deg`` (degrees)."""
+    az, el = math.radians(azimuth_deg), math.radians(elevation_deg)
+    forward = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+    right = np.array([math.sin(az), -math.cos(az), 0.0])
+    return forward, right, np.cross(right, forward)
+
+
+def _fit_distance(
+    box: tuple[np.ndarray, np.ndarray], azimuth_deg: float, elevation_deg: float, aspect: float
+) -> float:
+    """The distance (m) from the box centre at which a camera looking at it from
+    ``azimuth_deg``, ``elevation_deg`` (degrees) sees all 8 corners of ``box`` (low, high)
+    (m) with a 5 % margin, frames ``aspect`` = width / height wide."""
+    low, high = box
+    forward, right, up = camera_axes(azimuth_deg, elevation_deg)
+    corners = np.array([[x, y, z] for x in (low[0], high[0]) for y in (low[1], high[1])
+                        for z in (low[2], high[2])]) - 0.5 * (low + high)  # fmt: skip
+    tan_v = math.tan(math.radians(0.5 * FOVY_DEG)) / 1.05
+    tan_h = tan_v * aspect
+    depth = corners @ forward
+    need = np.maximum(np.abs(corners @ right) / tan_h, np.abs(corners @ up) / tan_v) - depth
+    return float(max(need.max(), 1e-3))
+
+
 class FlightScene:
     """The display scene of one run and a MuJoCo renderer for frames of ``width`` by
     ``height`` pixels (see the module's docstring). ``frame(t, camera)`` renders the flight
@@ -412,16 +479,11 @@ class FlightScene:
         self.width, self.height = check_side(width, "width"), check_side(height, "height")
         self.flight = _Flight.of(result)
         self.xml, self.layout = display_mjcf(result, self.width, self.height)
-        try:
-            self.model = mujoco.MjModel.from_xml_string(self.xml)
-        except ValueError as exc:
-            problem = " ".join(str(exc).split())[:300]
-            raise InputError(
-                f"scenario '{result.scenario.name}'", None, f"MuJoCo cannot build it: {problem}"
-            ) from None
+        self.model = _build(mujoco, self.xml, result.scenario.name, self.layout.obstacles)
         self.data = mujoco.MjData(self.model)
         self.size = 2.0 * float(self.model.stat.extent)
-        self.center = np.array(self.model.stat.center, dtype=float)
+        self.box = self.layout.box
+        self.center = 0.5 * (self.box[0] + self.box[1])
         self.arm = float(result.scenario._vehicle.arm_length_m)
         self.path_keep = _path_points(self.flight, self.size)
         n_rays = 0 if result.scans is None else min(len(result.scans.dirs_B), MAX_RAYS)
@@ -445,6 +507,9 @@ class FlightScene:
         along = goal[:2] - start[:2]
         side = math.degrees(math.atan2(along[1], along[0])) if np.any(along) else 0.0
         self.overview_azimuth = side + 60.0  # looking across the start-goal line, obliquely
+        self.overview_distance = _fit_distance(
+            self.box, self.overview_azimuth, OVERVIEW_ELEVATION_DEG, self.width / self.height
+        )
         self.follow_distance = float(np.clip(max(12.0 * self.arm, 0.12 * self.size), 1.0, 25.0))
 
     def close(self) -> None:
@@ -471,7 +536,7 @@ class FlightScene:
         cam = self.camera
         if camera == "overview":
             cam.lookat[:] = self.center
-            cam.distance = 0.5 * self.size / math.sin(math.radians(0.5 * FOVY_DEG)) * 1.02
+            cam.distance = self.overview_distance
             cam.azimuth = self.overview_azimuth
             cam.elevation = OVERVIEW_ELEVATION_DEG
             return
