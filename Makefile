@@ -9,7 +9,7 @@ STAMP := $(VENV)/.installed-stamp
 export MPLBACKEND := Agg
 export OPENBLAS_NUM_THREADS ?= 1
 
-.PHONY: setup demo test lint bench fuzz clean
+.PHONY: setup headless-gl demo test lint bench fuzz clean
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "quadfield needs Python >= 3.11, found " + sys.version.split()[0])'
@@ -20,8 +20,24 @@ $(STAMP): pyproject.toml
 
 # After installing, compile every loop the commands fly into the kernel cache (two processes;
 # a stamp in the cache folder makes it a no-op until the source, numba or Python change).
-setup: $(STAMP)
+setup: $(STAMP) headless-gl
 	@$(PY) -m quadfield.sim.warmup || echo "warning: the kernel cache is not filled: the first runs compile"
+
+# Headless OpenGL for `quadfield video` (MuJoCo's offscreen renderer through EGL; Mesa renders
+# in software where there is no GPU): the Debian libraries, installed with apt-get only when
+# missing and only as root; otherwise what to install is printed. Nothing to do without dpkg.
+GL_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri
+headless-gl:
+	@if ! command -v dpkg >/dev/null 2>&1 || dpkg -s $(GL_PACKAGES) >/dev/null 2>&1; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+		echo "installing $(GL_PACKAGES) (headless OpenGL for quadfield video)"; \
+		export DEBIAN_FRONTEND=noninteractive; \
+		apt-get install -y -qq --no-install-recommends $(GL_PACKAGES) >/dev/null 2>&1 \
+			|| { apt-get update -qq >/dev/null && apt-get install -y -qq --no-install-recommends $(GL_PACKAGES) >/dev/null; } \
+			|| echo "warning: could not install $(GL_PACKAGES): quadfield video needs them"; \
+	else \
+		echo "note: quadfield video needs the Debian packages $(GL_PACKAGES): apt-get install $(GL_PACKAGES)"; \
+	fi
 
 demo: setup
 	$(VENV)/bin/quadfield paper --out out/paper --force

@@ -51,7 +51,7 @@ FORMATS = (".mp4", ".gif")
 """The video file suffixes written."""
 BACKENDS = ("egl", "osmesa")
 """The offscreen OpenGL backends tried, in order, when ``MUJOCO_GL`` is not set."""
-DEBIAN_PACKAGES = {"egl": "libegl1 libgl1-mesa-dri", "osmesa": "libosmesa6"}
+DEBIAN_PACKAGES = {"egl": "libegl1 libegl-mesa0 libgl1-mesa-dri", "osmesa": "libosmesa6"}
 """The Debian packages that provide each backend."""
 FOLLOW_HEADING_S = 1.5
 """The follow camera looks along the displacement over this last stretch of the flight (s)."""
