@@ -325,6 +325,40 @@ def _check_saturation(scenario: Scenario, vp: VehicleParams) -> None:
         )
 
 
+def control_period(scenario: Scenario) -> float | None:
+    """The sampled controller's period (s): 1 / ``controller.rate_hz``, ``dt_s`` for a sampled
+    controller without a rate, None for the continuous one (design §11.6)."""
+    ctl = scenario.controller
+    if ctl.rate_hz is not None:
+        return 1.0 / ctl.rate_hz
+    if ctl.derivatives != "state" or ctl.velocity_noise_mps > 0:
+        return scenario.dt_s
+    return None
+
+
+def _check_controller(scenario: Scenario) -> None:
+    """A sampled controller ticks at whole steps and at every output row (and at every scan)."""
+    rate = scenario.controller.rate_hz
+    if rate is None:
+        return
+    period, dt = 1.0 / rate, scenario.dt_s
+    sub = steps_ratio(period, dt)
+    if sub is None or steps_ratio(scenario.output_dt_s, sub * dt) is None:
+        raise ScenarioCheckError(
+            "controller.rate_hz",
+            f"{rate:g} Hz: its period {period:g} s must be a whole multiple of dt_s = {dt:g} s "
+            f"and divide output_dt_s = {scenario.output_dt_s:g} s",
+        )
+    if scenario.sensing == "laser":
+        scan_every = max(1, round(1.0 / (scenario.laser.rate_hz * dt)))
+        if scan_every % sub:
+            raise ScenarioCheckError(
+                "controller.rate_hz",
+                f"{rate:g} Hz does not divide the laser's scan period "
+                f"({scan_every * dt:g} s): the scans are taken at ticks",
+            )
+
+
 def _check_navigation(scenario: Scenario) -> None:
     """The repulsion's influence distance must exceed its floor, or it turns into attraction."""
     nav = scenario.navigation
@@ -374,6 +408,7 @@ def check_scenario(scenario: Scenario) -> VehicleParams:
     _check_laser(scenario)
     _check_rotor_limits(scenario)
     _check_saturation(scenario, vp)
+    _check_controller(scenario)
     _check_navigation(scenario)
     _check_within_divergence(scenario)
     kinds, data = obstacle_arrays(scenario)

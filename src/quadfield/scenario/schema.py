@@ -299,6 +299,16 @@ class RotorLimits(Strict):
     max_force_N: PositiveForce
 
 
+class Controller(Strict):
+    """How the controller is sampled and what it measures (design §11.6). A controller with a
+    ``rate_hz``, finite-difference derivatives or velocity noise is a sampled one: it ticks at
+    its rate with its inputs held in between (on every plant but the chain)."""
+
+    rate_hz: SampleRate | None = None
+    derivatives: Literal["state", "finite_difference"] = "state"
+    velocity_noise_mps: Annotated[float, Field(strict=True, ge=0, le=1e3)] = 0.0
+
+
 class Saturation(Strict):
     """The controller's input limits (design §6): the thrust U1 within [thrust_min_N,
     thrust_max_N] with anti-windup on eta, and each body torque within +-torque_max_N_m."""
@@ -392,6 +402,7 @@ class Scenario(Strict):
     limits: Limits = Limits()
     rotor_limits: RotorLimits | None = None
     saturation: Saturation | None = None
+    controller: Controller = Controller()
     plant: Literal["model", "chain", "mujoco"] = "model"
 
     _vehicle: Any = PrivateAttr(default=None)

@@ -18,6 +18,7 @@ from quadfield.model import state as S
 from quadfield.scenario.checks import (
     as_poles,
     build_reference,
+    control_period,
     field_gains,
     obstacle_arrays,
     steps_ratio,
@@ -212,6 +213,13 @@ def compile_run(scenario: Scenario, plant: Any = Plant.MODEL) -> CompiledRun:
         planner = FieldSumPlanner(field_gains(scenario), goal)
     else:
         planner = FieldPlanner(field_gains(scenario), goal)
+    if kernel_plant == Plant.CHAIN and control_period(scenario) is not None:
+        raise InputError(
+            where,
+            "controller",
+            "the chain plant integrates the command itself: a sampled controller (rate_hz, "
+            "finite-difference derivatives, velocity noise) needs the model or mujoco plant",
+        )
     for table in ("rotor_limits", "saturation"):
         if getattr(scenario, table) is not None and kernel_plant == Plant.CHAIN:
             raise InputError(

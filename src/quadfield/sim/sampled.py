@@ -46,7 +46,7 @@ from quadfield.sim.driver import (
 )
 from quadfield.sim.integrators import rk4, rk4_work
 from quadfield.sim.result import Result
-from quadfield.sim.stages import KERNELS, LaserSensor, model_view, sample
+from quadfield.sim.stages import KERNELS, FiniteDifferencePlant, LaserSensor, model_view, sample
 from quadfield.sim.status import Plant, Reason, Status
 
 
@@ -105,6 +105,10 @@ def simulate_sampled(scenario: Scenario, control_period_s: float, engine: str = 
 
     ``engine`` steps the rigid body between ticks: "model" (eq. 4 by RK4 at ``dt_s``) or
     "mujoco" (the MuJoCo physics engine, its RK4 at ``dt_s``; ``physics.mujoco_plant``).
+    The scenario's ``[controller]`` sets what the controller measures: the velocity with
+    Gaussian noise of ``velocity_noise_mps`` (m/s, from the run's generator; the rows keep the
+    true state), and the outputs' acceleration and jerk from the state (``derivatives =
+    "state"``) or by finite differences over the period (``"finite_difference"``).
     """
     run = compile_run(scenario, Plant.MUJOCO if engine == "mujoco" else Plant.MODEL)
     sc, spec = run.scenario, run.spec
@@ -134,6 +138,10 @@ def simulate_sampled(scenario: Scenario, control_period_s: float, engine: str = 
         )
     cfg, scr = spec.config, run.scratch
     period = sub * sc.dt_s
+    if sc.controller.derivatives == "finite_difference":  # the authors' derivatives (§11.6)
+        spec = spec._replace(plant=FiniteDifferencePlant(sc._vehicle, period, np.zeros((3, 3))))
+    noise = sc.controller.velocity_noise_mps
+    x_seen = np.zeros(S.N_PLANT)  # the state the controller measures
     n_ticks = cfg.n_steps // sub
     forces = KERNELS[type(spec.allocation)].forces
     x = run.x0[: S.N_PLANT].copy()
@@ -169,7 +177,13 @@ def simulate_sampled(scenario: Scenario, control_period_s: float, engine: str = 
             if scan_every and (k * sub) % scan_every == 0:  # a scan is due at this tick
                 xs[: S.N_PLANT], xs[S.U1 :] = x, ctrl
                 n_scans += scan(k * sub, xs)
-            st, guard, rho, rho_s, U1, U2, U3, U4 = tick(spec, ctrl, x, t, period, scr)
+            if noise > 0.0:  # the measured velocity carries Gaussian noise
+                x_seen[:] = x
+                x_seen[S.VX : S.VX + 3] += noise * run.rng.standard_normal(3)
+                st, guard, rho, rho_s, U1, U2, U3, U4 = tick(spec, ctrl, x_seen, t, period, scr)
+                scr.xm[S.VX : S.VX + 3] = x[S.VX : S.VX + 3]  # rows and guards: the true state
+            else:
+                st, guard, rho, rho_s, U1, U2, U3, U4 = tick(spec, ctrl, x, t, period, scr)
             F = forces(spec.allocation, U1, U2, U3, U4)
             bad_column = -1
             if k % every == 0 and n_rows < rows.shape[0]:

@@ -6,6 +6,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from quadfield.scenario.checks import control_period
 from quadfield.scenario.loader import checked
 from quadfield.scenario.schema import Scenario
 from quadfield.sim import driver as D
@@ -42,7 +43,9 @@ def simulate(
     ideal integrator chains x^(4) = v, psi'' = v4 of the report's fig. 6) or "mujoco" (the
     MuJoCo physics engine steps the rigid body, the controller sampled every ``dt_s`` with its
     inputs held; ``sim.sampled``); None flies the scenario's own ``plant`` key ("model" unless
-    it names another). All use the same guidance law. Only output steps are stored (every
+    it names another). A scenario whose ``[controller]`` is sampled (a rate, finite-difference
+    derivatives or velocity noise) flies the sampled loop on the model plant too. All use the
+    same guidance law. Only output steps are stored (every
     ``output_dt_s``, in s; rows (n, 25) in SI units, see ``Result``). A scenario derived without validation (``model_copy``,
     ``model_construct``) is validated first and refused with the message ``load_scenario``
     gives (``InputError``). Ctrl-C stops the run within about ``CHUNK_S`` and raises
@@ -52,10 +55,12 @@ def simulate(
     scenario = checked(scenario)
     if plant is None:  # the plant the scenario names (``plant``, "model" unless it says)
         plant = scenario.plant
-    if as_plant(plant) == Plant.MUJOCO:
+    period = control_period(scenario)
+    if as_plant(plant) == Plant.MUJOCO or (period is not None and as_plant(plant) == Plant.MODEL):
         from quadfield.sim.sampled import simulate_sampled
 
-        return simulate_sampled(scenario, scenario.dt_s, "mujoco")
+        engine = as_plant(plant).value
+        return simulate_sampled(scenario, scenario.dt_s if period is None else period, engine)
     run = compile_run(scenario, plant)
     carry = new_carry(run.x0, run.outputs.metrics)
     last_step = run.spec.config.n_steps

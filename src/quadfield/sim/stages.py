@@ -187,6 +187,21 @@ class ModelPlant(NamedTuple):
     """VehicleParams."""
 
 
+class FiniteDifferencePlant(NamedTuple):
+    """The model plant under a controller that takes the outputs' acceleration and jerk by
+    finite differences of its sampled velocities (``controller.derivatives =
+    "finite_difference"``, design §11.6), as the report authors' Gazebo controller did. The
+    sampled loop only: the differences are taken once per tick, ``period_s`` apart."""
+
+    vp: Any
+    """VehicleParams."""
+    period_s: float
+    """The controller's period T (s): a = (v_k - v_k-1) / T, j = (a_k - a_k-1) / T."""
+    memory: np.ndarray
+    """(3, 3) the previous tick's velocity (m/s) and acceleration (m/s^2) of x, y, z, and
+    [ticks seen, 0, 0]; zeros before the first tick."""
+
+
 class ChainPlant(NamedTuple):
     """The chain plant: ideal integrators x^(4) = v, psi'' = v4 (the report's fig. 6); its
     attitude, rates and inputs are shown through differential flatness."""
@@ -435,6 +450,32 @@ def _observe_model(plant, xs, outs) -> Trig:
 
 
 @njit(cache=True, error_model="numpy")
+def difference_outputs(memory: np.ndarray, period_s: float, outs: np.ndarray) -> None:
+    """Replace the acceleration (m/s^2) and jerk (m/s^3) of x, y, z in ``outs`` (4, 4) by
+    backward differences over ``period_s`` (s) of the velocities in ``outs`` and of the
+    accelerations so found, kept in ``memory`` (3, 3) between calls. At the first call (no
+    history) the values from the state stay and start the history."""
+    first = memory[2, 0] == 0.0
+    for i in range(3):
+        v = outs[i, 1]
+        a, j = outs[i, 2], outs[i, 3]
+        if not first:
+            a = (v - memory[0, i]) / period_s
+            j = (a - memory[1, i]) / period_s
+        memory[0, i], memory[1, i] = v, a
+        outs[i, 2], outs[i, 3] = a, j
+    memory[2, 0] += 1.0
+
+
+@_kernel
+def _observe_differenced(plant, xs, outs) -> Trig:
+    tr = attitude_trig(xs[S.PHI], xs[S.THETA], xs[S.PSI])
+    output_derivatives_trig(xs, tr, plant.vp, outs)
+    difference_outputs(plant.memory, plant.period_s, outs)
+    return tr
+
+
+@njit(cache=True, error_model="numpy")
 def _outputs_from_chain(xs: np.ndarray, outs: np.ndarray) -> None:
     """The chain's outputs (4, 4) straight from its states (14,)."""
     for i in range(3):
@@ -545,6 +586,13 @@ KERNELS: dict[type, SimpleNamespace] = {
         thrust=_thrust_model,
         derivative=_derivative_model,
     ),
+    FiniteDifferencePlant: _kernels(
+        linearized=False,
+        observe=_observe_differenced,
+        model_view=_model_view_model,
+        thrust=_thrust_model,
+        derivative=_derivative_model,
+    ),
     ChainPlant: _kernels(
         linearized=True,
         observe=_observe_chain,
@@ -562,7 +610,7 @@ SLOTS: dict[str, tuple[type, ...]] = {
     "filter": (NoFilter,),
     "controller": (FeedbackLinearization, SaturatedFeedbackLinearization),
     "allocation": (Allocation, RotorClamp, InputSaturation),
-    "plant": (ModelPlant, ChainPlant),
+    "plant": (ModelPlant, FiniteDifferencePlant, ChainPlant),
 }
 """The loop's slots in block-diagram order and the records each accepts."""
 
