@@ -203,13 +203,24 @@ def test_the_path_and_laser_rays_are_drawn():
         scene.renderer.update_scene(scene.data, scene.camera)
         before = scene.renderer.scene.ngeom
         scene.decorate(1.9)
-        kinds = [g.type for g in scene.renderer.scene.geoms[before : scene.renderer.scene.ngeom]]
-    import mujoco
-
-    assert kinds.count(mujoco.mjtGeom.mjGEOM_CAPSULE) > 5  # the path so far
+        added = scene.renderer.scene.geoms[before : scene.renderer.scene.ngeom]
+        path = [g for g in added if np.allclose(g.rgba, video.PATH_RGBA)]
+        rays = [g for g in added if np.allclose(g.rgba, video.RAY_RGBA)]
+    assert len(path) + len(rays) == len(added)
+    assert len(path) > 5  # the path so far, ending at the vehicle
+    end = path[-1].pos + path[-1].size[2] * path[-1].mat[:, 2]  # a line: from pos, along z
+    i = np.searchsorted(res.t, 1.9)
+    w = (1.9 - res.t[i - 1]) / (res.t[i] - res.t[i - 1])
+    assert np.allclose(end, (1 - w) * res.position_m[i - 1] + w * res.position_m[i], atol=1e-9)
+    assert np.allclose(path[0].pos, res.position_m[0])
     latest = int(np.searchsorted(res.scans.t, 1.9, side="right")) - 1
     hits = int(np.isfinite(res.scans.ranges[latest]).sum())
-    assert kinds.count(mujoco.mjtGeom.mjGEOM_LINE) == min(hits, video.MAX_RAYS) > 0
+    assert len(rays) == min(hits, video.MAX_RAYS) > 0
+    expected = res.scans.hits_W(latest)
+    expected = expected[np.all(np.isfinite(expected), axis=1)]
+    for ray, hit in zip(rays, expected, strict=True):
+        assert np.allclose(ray.pos, res.scans.pose[latest, :3])
+        assert np.allclose(ray.pos + ray.size[2] * ray.mat[:, 2], hit, atol=1e-6)
 
 
 @needs_gl

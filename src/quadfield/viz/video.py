@@ -63,6 +63,15 @@ FOVY_DEG = 45.0
 """Vertical field of view of both cameras (degrees)."""
 MAX_PATH_POINTS = 1500
 """The most points of the path drawn (it is thinned evenly in arc length past that)."""
+PATH_WIDTH_PX = 3.0
+"""Width of the path line (pixels): a line, not capsules, since a software rasterizer spends
+most of a frame on a long path's capsules (60 s of Sim 1: 230 ms a frame, 60 ms with lines)."""
+PATH_RGBA = (0.95, 0.55, 0.05, 1.0)
+"""Colour of the path."""
+RAY_RGBA = (0.9, 0.1, 0.1, 0.6)
+"""Colour of the laser rays."""
+RAY_WIDTH_PX = 1.0
+"""Width of a laser ray's line (pixels)."""
 MAX_RAYS = 720
 """The most laser rays drawn per frame (every k-th ray of a larger scan)."""
 MAX_SIDE_PX = 4096
@@ -560,15 +569,14 @@ class FlightScene:
         pos, _ = flight.at(t)
         upto = self.path_keep[flight.t[self.path_keep] <= t]
         points = np.vstack([flight.pos[upto], pos[None, :]])
-        width = max(0.02 * self.arm, 0.002 * self.size)
-        rgba = np.array([0.95, 0.55, 0.05, 1.0], dtype=np.float32)
+        rgba = np.array(PATH_RGBA, dtype=np.float32)
         eye, zero = np.eye(3).ravel(), np.zeros(3)
         for a, b in itertools.pairwise(points):
             if scene.ngeom >= scene.maxgeom or not np.any(b - a):
                 continue
             g = scene.geoms[scene.ngeom]
-            mj.mjv_initGeom(g, mj.mjtGeom.mjGEOM_CAPSULE, zero, zero, eye, rgba)
-            mj.mjv_connector(g, mj.mjtGeom.mjGEOM_CAPSULE, width, a, b)
+            mj.mjv_initGeom(g, mj.mjtGeom.mjGEOM_LINE, zero, zero, eye, rgba)
+            mj.mjv_connector(g, mj.mjtGeom.mjGEOM_LINE, PATH_WIDTH_PX, a, b)
             scene.ngeom += 1
         scans = flight.scans
         if scans is None or not len(scans.t):
@@ -579,13 +587,13 @@ class FlightScene:
         hits = scans.hits_W(i)
         stride = max(1, math.ceil(len(hits) / MAX_RAYS))
         origin = np.asarray(scans.pose[i, :3], dtype=float)
-        ray = np.array([0.9, 0.1, 0.1, 0.8], dtype=np.float32)
+        ray = np.array(RAY_RGBA, dtype=np.float32)
         for hit in hits[::stride]:
             if scene.ngeom >= scene.maxgeom or not np.all(np.isfinite(hit)):
                 continue
             g = scene.geoms[scene.ngeom]
             mj.mjv_initGeom(g, mj.mjtGeom.mjGEOM_LINE, zero, zero, eye, ray)
-            mj.mjv_connector(g, mj.mjtGeom.mjGEOM_LINE, 1.5, origin, hit)
+            mj.mjv_connector(g, mj.mjtGeom.mjGEOM_LINE, RAY_WIDTH_PX, origin, hit)
             scene.ngeom += 1
 
     def frame(self, t: float, camera: str = "follow", out: np.ndarray | None = None) -> np.ndarray:
