@@ -57,6 +57,8 @@ TARGETS = {
     "laser_cost_ratio_ring": 2.0,
     "sim_report_sim1_60s_s_ratio": 1.10,
     "cli_run_cold_s": 10.0,
+    "sim_mujoco_sim1_ring_60s_s": 2.0,
+    "sim_mujoco_sim1_authors_60s_s": 4.0,
 }
 """Upper bounds from the project's issues (pass when the median is at or below)."""
 MIN_RAY_TESTS_PER_S = 20e6
@@ -231,6 +233,46 @@ def _worker_world(repeat: int) -> None:
             quadfield.simulate(sc)
             costs.setdefault(key, []).append(time.perf_counter() - t)
     _emit({"pinned_cpu": cpu, "throughput": throughput, "costs": costs, "rays": int(dirs.shape[0])})
+
+
+MUJOCO_VARIANTS = {
+    "exact": [],
+    "ring": ['sensing="laser"'],
+    "authors": ['sensing="laser"', 'laser.preset="authors"'],
+}
+"""The report-sim1 runs timed on the mujoco plant: exact sensing, the 360-ray ring and the
+authors' 45 x 90 block (both at 10 Hz)."""
+
+
+def _worker_mujoco(repeat: int) -> None:
+    """Time 60 s of report-sim1 on the mujoco plant (ticks at dt = 1 ms, MuJoCo's RK4 at
+    1 kHz) with each sensing variant, after a warm-up call on each (one CPU, one thread)."""
+    cpu = _pin_one_cpu()
+    import quadfield
+
+    try:
+        import mujoco
+    except ImportError as exc:  # pragma: no cover - mujoco is a dependency
+        _emit({"skipped": f"mujoco not importable: {exc}"})
+        return
+    scenarios = {k: quadfield.load_scenario(SCENARIO, v) for k, v in MUJOCO_VARIANTS.items()}
+    status = {k: quadfield.simulate(sc, "mujoco").metrics["status"] for k, sc in scenarios.items()}
+    samples: dict[str, list[float]] = {k: [] for k in scenarios}
+    for _ in range(repeat):
+        for key, sc in scenarios.items():  # interleaved, so drift hits every variant alike
+            gc.collect()
+            t = time.perf_counter()
+            quadfield.simulate(sc, "mujoco")
+            samples[key].append(time.perf_counter() - t)
+    _emit(
+        {
+            "pinned_cpu": cpu,
+            "samples": samples,
+            "status": status,
+            "mujoco": mujoco.__version__,
+            "duration_s": scenarios["exact"].duration_s,
+        }
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -478,7 +520,7 @@ def measure(args: argparse.Namespace, console: Any) -> dict[str, Any]:
         "warm_cache_dir": str(warm_cache),
     }
     repeat, cold = args.repeat, args.cold_repeat
-    progress = Progress(console, total=8)
+    progress = Progress(console, total=9)
     RESULTS.mkdir(parents=True, exist_ok=True)
 
     def guarded(name: str, unit: str, fn: Any) -> None:
@@ -660,6 +702,35 @@ def measure(args: argparse.Namespace, console: Any) -> dict[str, Any]:
             )
 
     guarded("ray_tests_per_s_10_obstacles", "1/s", do_world)
+
+    # 8. the mujoco plant: the controller ticked from Python, MuJoCo stepping the body
+    progress.step(f"sim_mujoco_*: 60 s of {SCENARIO} on the mujoco plant, x{repeat} per variant")
+
+    def do_mujoco() -> None:
+        info = run_worker("mujoco", warm_cache, "--repeat", str(repeat))
+        if "skipped" in info:
+            for key in MUJOCO_VARIANTS:
+                rows[f"sim_mujoco_sim1_{key}_60s_s"] = skipped("s", info["skipped"])
+            return
+        extra["mujoco"] = {k: v for k, v in info.items() if k != "samples"}
+        notes = {
+            "exact": "exact sensing",
+            "ring": "360-ray ring, 10 Hz, mj_multiRay",
+            "authors": "45 x 90 block, 10 Hz, mj_multiRay",
+        }
+        for key, note in notes.items():
+            name = f"sim_mujoco_sim1_{key}_60s_s"
+            status = info["status"][key]
+            if status != "completed":
+                console.print(f"[yellow]  warning: {name} run ended as {status}[/]")
+            rows[name] = summary(info["samples"][key], "s", TARGETS.get(name), f"{note}, {status}")
+        rows["mujoco_realtime_factor_ring"] = summary(
+            [info["duration_s"] / x for x in info["samples"]["ring"]],
+            "x",
+            note=f"{info['duration_s']:g} s / median, ring laser",
+        )
+
+    guarded("sim_mujoco_sim1_exact_60s_s", "s", do_mujoco)
     progress.step("done")
     return {"rows": rows, "extra": extra}
 
@@ -685,6 +756,10 @@ ORDER = [
     "ray_tests_per_s_1000_obstacles_exhaustive",
     "laser_cost_ratio_ring",
     "laser_cost_ratio_authors",
+    "sim_mujoco_sim1_exact_60s_s",
+    "sim_mujoco_sim1_ring_60s_s",
+    "sim_mujoco_sim1_authors_60s_s",
+    "mujoco_realtime_factor_ring",
 ]
 
 
@@ -787,7 +862,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         default=None,
         help="also time the 60 s flights of the package at this commit, side by side",
     )
-    p.add_argument("--worker", choices=("first", "sim", "world"), help=argparse.SUPPRESS)
+    p.add_argument("--worker", choices=("first", "sim", "world", "mujoco"), help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.repeat is None:
         args.repeat = 3 if args.quick else 7
@@ -834,6 +909,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.worker == "world":
         _worker_world(args.repeat)
+        return 0
+    if args.worker == "mujoco":
+        _worker_mujoco(args.repeat)
         return 0
 
     from rich.console import Console
