@@ -200,3 +200,26 @@ def test_simulate_and_the_command_line_fly_the_mujoco_plant(tmp_path):
     assert manifest["plant"] == "mujoco" and manifest["status"] == "completed"
     rows = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
     np.testing.assert_allclose(rows, result.rows, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["report-sim1", "report-sim2", "report-sim3"])
+def test_mujoco_follows_the_continuous_model_to_the_tolerance_of_its_hold(name):
+    """The cross-model tolerance (design §5.3). MuJoCo at the step dt and eq. (4)'s RK4 at dt
+    agree to rounding (above), so what separates ``mujoco`` (the controller sampled every T,
+    inputs held) from ``model`` (the controller at every RK4 stage) is the hold alone, an error
+    of first order in T (design §11.6): e(T) = c T + O(T^2). Its constant comes from the same
+    loop on eq. (4) at 2T and 4T: Richardson's e(T) = e(2T)^2 / e(4T) to O(T^2); the tolerance
+    is that prediction with 25 % for the O(T^2) rest. Exact sensing, no saturation, 60 s."""
+    sc = quadfield.load_scenario(name, ["output_dt_s=0.02"])  # rows at ticks of T, 2T, 4T
+    T = sc.dt_s
+    cont = quadfield.simulate(sc, "model")
+
+    def gap(res):
+        assert res.rows.shape == cont.rows.shape
+        return float(np.max(np.linalg.norm(res.position_m - cont.position_m, axis=1)))
+
+    e2, e4 = gap(simulate_sampled(sc, 2 * T, "model")), gap(simulate_sampled(sc, 4 * T, "model"))
+    predicted = e2 * e2 / e4
+    observed = gap(quadfield.simulate(sc, "mujoco"))
+    assert 0.75 * predicted <= observed <= 1.25 * predicted, (observed, predicted, e2, e4)
