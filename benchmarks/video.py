@@ -21,7 +21,7 @@ Options::
 
     --repeat N      videos per end-to-end row (default 3)
     --frames N      frames per stage row (default 60)
-    --seconds S     flight seconds per video (default 10)
+    --seconds S     flight seconds per video (default 5)
     --width W --height H
     --json PATH     where to write the JSON
 """
@@ -123,7 +123,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--frames", type=int, default=60)
-    parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--seconds", type=float, default=5.0)
     parser.add_argument("--width", type=int, default=1280)
     parser.add_argument("--height", type=int, default=720)
     parser.add_argument("--json", type=Path, default=HERE / "results" / "video.json")

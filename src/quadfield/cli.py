@@ -410,7 +410,7 @@ def video(
     ],
     out: Annotated[
         Path | None,
-        typer.Option(help="The video file, .mp4 or .gif [default: out/video/NAME.mp4]."),
+        typer.Option(help="The video file, .mp4 or .gif (default: out/video/NAME.mp4)."),
     ] = None,
     camera: Annotated[
         str, typer.Option(help="follow: chase the vehicle; overview: fixed, the whole scene.")
