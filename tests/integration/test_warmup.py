@@ -15,20 +15,31 @@ from pathlib import Path
 import pytest
 
 import quadfield
-from quadfield import paper
+from quadfield import paper, paper_gazebo
 from quadfield.sim import warmup
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = sorted((ROOT / "examples").glob("*.toml"))
 
 
-def loop_signature(scenario, plant: str) -> tuple:
-    """The numba types ``run_loop`` is compiled for on this run: one compilation each."""
+def loop_signature(scenario, plant: str) -> tuple | None:
+    """The numba types the loop of this run is compiled for, one compilation each: the
+    compiled loop's ``run_loop``, or the sampled loop's ``control_tick`` (MuJoCo, or a sampled
+    controller); None for a run that cannot fly (the chain with limits)."""
     from numba import typeof
 
+    from quadfield.scenario.checks import control_period
     from quadfield.sim.compile import compile_run
+    from quadfield.sim.sampled import controller_spec
 
-    run = compile_run(scenario, plant)
+    try:
+        run = compile_run(scenario, plant)
+    except quadfield.InputError:
+        return None
+    period = control_period(run.scenario)
+    if plant == "mujoco" or period is not None:
+        spec = controller_spec(run.spec, run.scenario, period or run.scenario.dt_s)
+        return ("sampled", typeof(spec), typeof(run.scratch), typeof(run.outputs))
     return tuple(typeof(arg) for arg in (run.spec, run.x0, run.scratch, run.outputs))
 
 
@@ -37,11 +48,13 @@ def test_the_warm_up_flies_every_loop_the_commands_fly():
         loop_signature(quadfield.load_scenario(warmup.SCENARIO, list(c.overrides)), c.plant)
         for c in warmup.combinations()
     ]
-    assert len(set(warm)) == len(warm) == 6  # no combination twice
+    assert len(set(warm)) == len(warm) == 13  # no combination twice
     flown = {}
+    gazebo = {label for label, _, _ in paper_gazebo.planned_runs()}
     for label, name, overrides in paper.planned_runs():
-        for plant in warmup.PLANTS:
-            flown[f"paper {label} {plant}"] = (quadfield.load_scenario(name, overrides), plant)
+        sc = quadfield.load_scenario(name, overrides)
+        for plant in [sc.plant] if label in gazebo else ["model", "chain"]:
+            flown[f"paper {label} {plant}"] = (sc, plant)
     for name in quadfield.builtin_names():
         for plant in warmup.PLANTS:
             flown[f"run {name} {plant}"] = (quadfield.load_scenario(name), plant)
@@ -51,8 +64,10 @@ def test_the_warm_up_flies_every_loop_the_commands_fly():
     for path in EXAMPLES:
         for plant in warmup.PLANTS:
             flown[f"run {path.name} {plant}"] = (quadfield.load_scenario(str(path)), plant)
-    missing = [key for key, run in flown.items() if loop_signature(*run) not in warm]
+    signatures = {key: loop_signature(*run) for key, run in flown.items()}
+    missing = [key for key, sig in signatures.items() if sig is not None and sig not in warm]
     assert not missing
+    assert all(sig is not None for key, sig in signatures.items() if "chain" not in key)
 
 
 def warmup_command(folder: Path, *args: str, **env: str) -> subprocess.CompletedProcess:

@@ -138,8 +138,7 @@ def simulate_sampled(scenario: Scenario, control_period_s: float, engine: str = 
         )
     cfg, scr = spec.config, run.scratch
     period = sub * sc.dt_s
-    if sc.controller.derivatives == "finite_difference":  # the authors' derivatives (§11.6)
-        spec = spec._replace(plant=FiniteDifferencePlant(sc._vehicle, period, np.zeros((3, 3))))
+    spec = controller_spec(spec, sc, period)
     noise = sc.controller.velocity_noise_mps
     x_seen = np.zeros(S.N_PLANT)  # the state the controller measures
     n_ticks = cfg.n_steps // sub
@@ -244,6 +243,16 @@ def simulate_sampled(scenario: Scenario, control_period_s: float, engine: str = 
     if interrupted:
         raise RunInterrupted(result)
     return result
+
+
+def controller_spec(spec: Any, scenario: Scenario, period_s: float) -> Any:
+    """``spec`` (a RunSpec) as the sampled controller of ``scenario`` sees the plant, ticking
+    every ``period_s`` (s): with finite-difference derivatives (design §11.6), the plant record
+    that differences the sampled velocities (its memory fresh); else ``spec`` itself."""
+    if scenario.controller.derivatives == "finite_difference":
+        vp = scenario._vehicle
+        return spec._replace(plant=FiniteDifferencePlant(vp, period_s, np.zeros((3, 3))))
+    return spec
 
 
 def _direct(dispatcher: Any, *args: Any) -> Any:

@@ -1,11 +1,13 @@
 """Filling the kernel cache ahead of time: every loop the shipped commands fly, compiled once.
 
 The closed loop is compiled once per combination of stage records (``sim.compile``): the
-plant, the sensor, the planner. ``quadfield paper`` flies field guidance with exact sensing on
-both plants (design §5.7); ``quadfield run`` flies any scenario on either plant, with field
-guidance on exact or laser sensing (design §10) or with tracking guidance (design §3.7). A
-first run of each compiles for 20–60 s on a small machine; ``warm_up`` flies a 10 ms run of
-every such combination so that the commands afterwards load every loop from the cache.
+plant, the sensor, the planner, the controller and its limits; the sampled loop's tick (the
+MuJoCo plant, design §5.3) once per combination too. ``quadfield paper`` flies field guidance
+with exact sensing on the model and chain plants (design §5.7) and the Gazebo set-up on MuJoCo
+(design §5.8); ``quadfield run`` flies any scenario on any plant, with field guidance on exact
+or laser sensing (design §10) or with tracking guidance (design §3.7). A first run of each
+compiles for 10–60 s on a small machine; ``warm_up`` flies a 10 ms run of every such
+combination so that the commands afterwards load every loop from the cache.
 
 ``python -m quadfield.sim.warmup`` (what ``make setup`` runs) does it in two worker processes,
 prints a line per combination with its time, and leaves a stamp in the cache folder: run again
@@ -35,9 +37,11 @@ try:
 except ImportError:  # not POSIX: no lock, so one worker
     fcntl = None  # type: ignore[assignment]
 
-PLANTS = (Plant.MODEL.value, Plant.CHAIN.value)
-"""The plants the combinations are flown on: those of the compiled loop (the MuJoCo plant
-flies the model's controller, sampled, from Python)."""
+PLANTS = (Plant.MODEL.value, Plant.CHAIN.value, Plant.MUJOCO.value)
+"""The plants the combinations are flown on."""
+COMPILED_PLANTS = (Plant.MODEL.value, Plant.CHAIN.value)
+"""The plants of the compiled loop, flown with every guidance of ``GUIDANCE`` (the MuJoCo plant
+flies the model's controller, sampled, from Python: ``SETUPS``)."""
 SCENARIO = "report-sim1"
 """The built-in scenario flown (its obstacles, vehicle and gains give the record types)."""
 SHORT = ("duration_s=0.01", "output_dt_s=0.01")
@@ -58,6 +62,27 @@ GUIDANCE: dict[str, tuple[str, ...]] = {
 }
 """The guidance and sensing combinations, as overrides of ``SCENARIO`` (the costliest first,
 so that two workers finish together)."""
+LIMITS = (
+    "saturation.thrust_min_N=1.0",
+    "saturation.thrust_max_N=20.0",
+    "saturation.torque_max_N_m=15.0",
+)
+"""The authors' thrust and torque limits (their values do not matter, their records do)."""
+SETUPS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "mujoco plant, the Gazebo set-up, finite differences": (
+        Plant.MUJOCO.value,
+        ('sensing="laser"', *LIMITS, 'controller.derivatives="finite_difference"'),
+    ),
+    "mujoco plant, the Gazebo set-up": (Plant.MUJOCO.value, ('sensing="laser"', *LIMITS)),
+    "model plant, the Gazebo set-up": (Plant.MODEL.value, ('sensing="laser"', *LIMITS)),
+    "mujoco plant, laser sensing": (Plant.MUJOCO.value, ('sensing="laser"',)),
+    "mujoco plant, exact sensing with limits": (Plant.MUJOCO.value, LIMITS),
+    "mujoco plant, exact sensing": (Plant.MUJOCO.value, ()),
+    "mujoco plant, tracking guidance": (Plant.MUJOCO.value, TRACKING),
+}
+"""The other loops the shipped commands fly, by label: (plant, overrides of ``SCENARIO``): the
+Gazebo built-ins and ``paper``'s Gazebo half on MuJoCo (design §5.8), and ``run --plant
+mujoco`` of the report's scenarios."""
 WORKERS = 2
 """Worker processes (the development machine has two cores)."""
 LOCK_NAME = ".save.lock"
@@ -77,12 +102,20 @@ class Combination(NamedTuple):
 
 def combinations(plants: Sequence[str] = PLANTS) -> list[Combination]:
     """Every combination ``warm_up`` flies for ``plants`` (each a run of 0.01 s at the
-    scenario's dt of 1 ms), the costliest guidance first."""
-    return [
+    scenario's dt of 1 ms): every guidance of ``GUIDANCE`` on the compiled loop's plants, the
+    ``SETUPS`` of the plants named, the costliest first."""
+    compiled = [
         Combination(f"{plant} plant, {name}", plant, (*SHORT, *overrides))
         for name, overrides in GUIDANCE.items()
         for plant in plants
+        if plant != Plant.MUJOCO.value  # it flies the sampled loop: ``SETUPS``
     ]
+    others = [
+        Combination(label, plant, (*SHORT, *overrides))
+        for label, (plant, overrides) in SETUPS.items()
+        if plant in plants
+    ]
+    return others[:3] + compiled + others[3:]  # the costliest first
 
 
 def _cache_folder() -> Path | None:
