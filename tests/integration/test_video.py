@@ -122,8 +122,8 @@ def test_a_frame_is_not_blank_and_shows_every_obstacle_kind():
     z=st.floats(0.5, 4),
     yaw=st.floats(-math.pi, math.pi),
     roll=st.floats(-0.3, 0.3),
-    pitch=st.floats(-0.3, 0.3),
-)
+    pitch=st.floats(-0.3, 0.15),  # nose down past about 0.25 rad, the hub hides the front
+)  # rotor's centre from the follow camera (behind, 22 degrees above)
 def test_the_vehicle_and_its_attitude_are_drawn_where_they_project(x, y, z, yaw, roll, pitch):
     sc = scenario([SPHERE], start=(0.0, 0.0, 2.0), goal=(5.0, -3.0, 2.0))
     p = np.array([x, y, z])
@@ -191,11 +191,12 @@ def test_two_poses_of_a_flight_are_drawn_in_two_places():
 
 
 @needs_gl
+@pytest.mark.slow  # flies the laser loop (compiled once per source)
 def test_the_path_and_laser_rays_are_drawn():
     sc = scenario([SPHERE], sensing="laser", laser={"max_range_m": 8.0})
     from quadfield.sim.simulation import simulate
 
-    res = simulate(sc.with_overrides({"duration_s": 2.0}), "chain")
+    res = simulate(sc.with_overrides({"duration_s": 2.0}), "model")
     assert res.scans is not None and len(res.scans.t) > 0
     with video.FlightScene(res, W, H) as scene:
         scene.pose(1.9)
@@ -335,18 +336,19 @@ SMALL = ("--width", "160", "--height", "96", "--fps", "10")
 
 
 @needs_gl
+@pytest.mark.slow  # four commands, two of them flying
 def test_cli_on_a_scenario_and_on_its_run_folder(tmp_path):
     import imageio_ffmpeg
 
     flown = tmp_path / "flown.mp4"
-    proc = cli("report-sim1", "--plant", "chain", "--set", "duration_s=2", "--speed", "2",
+    proc = cli("report-sim1", "--plant", "model", "--set", "duration_s=2", "--speed", "2",
                "--out", str(flown), *SMALL)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     assert imageio_ffmpeg.count_frames_and_secs(str(flown))[0] == 11
     run = tmp_path / "run"
     script = Path(sys.executable).with_name("quadfield")
     done = subprocess.run(
-        [str(script), "run", "report-sim1", "--plant", "chain", "--set", "duration_s=3",
+        [str(script), "run", "report-sim1", "--set", "duration_s=3",
          "--no-figures", "--out", str(run)],
         capture_output=True, text=True, timeout=120,
     )  # fmt: skip
