@@ -436,9 +436,10 @@ def video(
 
     try:
         renderer.check_camera(camera)
-        for name, value, most in (("--speed", speed, 1e6), ("--fps", fps, renderer.MAX_FPS)):
+        limits = (("--speed", speed, renderer.MAX_SPEED), ("--fps", fps, renderer.MAX_FPS))
+        for name, value, most in limits:
             renderer.check_positive(value, name, most)
-        renderer.check_side(width, "width"), renderer.check_side(height, "height")
+        renderer.check_side(width, "--width"), renderer.check_side(height, "--height")
         as_plant(plant, "--plant", None)
         if out is not None:
             _video_target(out, force)

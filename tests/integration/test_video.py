@@ -274,12 +274,15 @@ def test_an_interrupted_render_leaves_no_file(tmp_path):
     ("kwargs", "where"),
     [
         ({"camera": "side"}, "camera"),
-        ({"speed": 0.0}, "--speed"),
-        ({"speed": float("nan")}, "--speed"),
-        ({"speed": -1.0}, "--speed"),
-        ({"fps": 0}, "--fps"),
-        ({"width": 161}, "--width"),
-        ({"height": 8}, "--height"),
+        ({"speed": 0.0}, "speed"),
+        ({"speed": float("nan")}, "speed"),
+        ({"speed": -1.0}, "speed"),
+        ({"speed": "2"}, "speed"),
+        ({"fps": 0}, "fps"),
+        ({"width": 161}, "width"),
+        ({"width": 1280.0}, "width"),
+        ({"height": 8}, "height"),
+        ({"speed": 1e-4}, "speed"),  # past MAX_FRAMES
     ],
 )
 def test_bad_arguments_are_refused(tmp_path, kwargs, where):

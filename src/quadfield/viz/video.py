@@ -76,6 +76,8 @@ MAX_RAYS = 720
 """The most laser rays drawn per frame (every k-th ray of a larger scan)."""
 MAX_SIDE_PX = 4096
 """Largest width or height of a frame (pixels)."""
+MAX_SPEED = 1e6
+"""Largest speed-up (flight seconds per video second)."""
 MAX_FPS = 240.0
 """Largest frame rate (frames per second)."""
 MAX_FRAMES = 200_000
@@ -288,6 +290,33 @@ def _display_world(
     return shown, planes
 
 
+def _floor_height(kinds: np.ndarray, data: np.ndarray, lowest: float, ends_z: float) -> float:
+    """Height (m) of the floor: the highest ground half-space (normal straight up) below the
+    start and the goal (``ends_z``, m); else 0 m, or ``lowest`` (m) when the scene reaches
+    below 0 m."""
+    from quadfield.world.kinds import HALFSPACE, HALFSPACE_NORMAL, HALFSPACE_POINT
+
+    grounds = [
+        float(row[HALFSPACE_POINT + 2])
+        for kind, row in zip(kinds, data, strict=True)
+        if kind == HALFSPACE
+        and row[HALFSPACE_NORMAL + 2] > 1.0 - 1e-9
+        and row[HALFSPACE_POINT + 2] <= ends_z
+    ]
+    if grounds:
+        return max(grounds)
+    return 0.0 if lowest >= 0.0 else lowest
+
+
+def _is_ground(row: np.ndarray, floor_z: float) -> bool:
+    """Whether the half-space ``row`` is the floor at ``floor_z`` (m): normal straight up."""
+    from quadfield.world.kinds import HALFSPACE_NORMAL, HALFSPACE_POINT
+
+    return bool(
+        row[HALFSPACE_NORMAL + 2] > 1.0 - 1e-9 and abs(row[HALFSPACE_POINT + 2] - floor_z) < 1e-9
+    )
+
+
 def _f(values: Any) -> str:
     return " ".join(repr(float(v)) for v in np.ravel(values))
 
@@ -304,14 +333,20 @@ def display_mjcf(result: Any, width: int = 1280, height: int = 720) -> tuple[str
     kinds, data = world_of(result)
     low, high, _ = view_box(result)
     low, high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
-    floor_z = 0.0 if low[2] >= 0.0 else float(low[2])
-    low[2] = floor_z  # the scene stands on the floor: infinite obstacles are cut below it
+    ends_z = min(float(sc.start.position_m[2]), float(sc.goal.position_m[2]))
+    floor_z = _floor_height(kinds, data, float(low[2]), ends_z)
+    low[2] = min(float(low[2]), floor_z)  # the scene stands on the floor: infinite obstacles
+    # are cut below it
     size = float(np.linalg.norm(high - low))
     middle = 0.5 * (low + high)
     shown, planes = _display_world(kinds, data, low, high)
     geoms = obstacle_geoms(kinds, shown)
     for i in planes:  # a half-space: a plane square of the box's diagonal, seen from its side
         geoms[i] = geoms[i].replace('size="0 0 1"', f'size="{size!r} {size!r} {0.05 * size!r}"')
+    ground = [i for i in planes if _is_ground(shown[i], floor_z)]
+    for i in ground:  # the ground itself: drawn as the floor, the grid floor hidden below it
+        geoms[i] = geoms[i].replace("<geom ", '<geom material="grid" ', 1)
+    grid_z = floor_z - 0.01 * size if ground else floor_z
     half = 0.5 * float(max(high[0] - low[0], high[1] - low[1])) + 0.25 * size
     cell = 10.0 ** math.floor(math.log10(max(half / 5.0, 1e-3)))
     arm = float(sc._vehicle.arm_length_m)
@@ -324,7 +359,7 @@ def display_mjcf(result: Any, width: int = 1280, height: int = 720) -> tuple[str
         "<visual>"
         f'<global offwidth="{int(width)}" offheight="{int(height)}" fovy="{FOVY_DEG!r}"/>'
         f'<quality offsamples="{SAMPLES}" shadowsize="1024"/>'
-        '<map znear="0.002" zfar="60" haze="0.25"/>'
+        f'<map znear="{min(0.002, 0.02 / max(0.5 * size, 1e-9))!r}" zfar="60" haze="0.25"/>'
         '<headlight ambient="0.35 0.35 0.35" diffuse="0.45 0.45 0.45" specular="0.1 0.1 0.1"/>'
         '<rgba haze="0.72 0.8 0.88 1"/>'
         "</visual><asset>"
@@ -347,7 +382,7 @@ def display_mjcf(result: Any, width: int = 1280, height: int = 720) -> tuple[str
         "<worldbody>"
         f'<light directional="true" pos="{_f(light)}" dir="-0.3 0.2 -1" castshadow="true" '
         'diffuse="0.55 0.55 0.55" specular="0.2 0.2 0.2"/>'
-        f'<geom name="floor" type="plane" pos="{_f([middle[0], middle[1], floor_z])}" '
+        f'<geom name="floor" type="plane" pos="{_f([middle[0], middle[1], grid_z])}" '
         f'size="{half!r} {half!r} {cell!r}" material="grid"/>'
         + "".join(geoms)
         + f'<geom name="goal" type="sphere" pos="{_f(goal)}" size="{r_goal!r}" material="goal"/>'
@@ -645,43 +680,44 @@ def check_positive(value: Any, where: str, most: float) -> float:
     return number
 
 
-def check_side(value: Any, name: str) -> int:
+def check_side(value: Any, where: str) -> int:
     """``value`` (pixels) when it is an even whole number in [16, ``MAX_SIDE_PX``]; else
-    ``InputError`` naming ``--name``."""
+    ``InputError`` naming ``where``."""
     if isinstance(value, bool) or not isinstance(value, int) or not 16 <= value <= MAX_SIDE_PX:
         raise InputError(
-            f"--{name}", None, f"{value!r} is not a whole number of pixels in [16, {MAX_SIDE_PX}]"
+            where, None, f"{value!r} is not a whole number of pixels in [16, {MAX_SIDE_PX}]"
         )
     if value % 2:
-        raise InputError(f"--{name}", None, f"{value} is odd: H.264 needs an even {name}")
+        raise InputError(where, None, f"{value} is odd: H.264 needs an even number of pixels")
     return int(value)
 
 
-def check_target(path: Any) -> Path:
+def check_target(path: Any, where: str = "--out") -> Path:
     """``path`` as a Path when it names a video file this module writes (``.mp4`` or
-    ``.gif``) that is absent or a regular file; else ``InputError``."""
+    ``.gif``) that is absent or a regular file; else ``InputError`` naming ``where``."""
     from quadfield.io.outputs import is_regular_target
 
     if not isinstance(path, str | os.PathLike):
-        raise InputError("--out", None, f"expected a file path, got {type(path).__name__}")
+        raise InputError(where, None, f"expected a file path, got {type(path).__name__}")
     target = Path(path)
     if target.suffix.lower() not in FORMATS:
-        raise InputError("--out", None, f"'{target}': give a file ending in {' or '.join(FORMATS)}")
+        raise InputError(where, None, f"'{target}': give a file ending in {' or '.join(FORMATS)}")
     if not is_regular_target(target):
         raise InputError(
-            "--out", None, f"'{target}' is not a regular file (a folder, a device or a FIFO)"
+            where, None, f"'{target}' is not a regular file (a folder, a device or a FIFO)"
         )
     return target
 
 
-def frame_times(t0: float, t1: float, fps: float, speed: float) -> np.ndarray:
+def frame_times(t0: float, t1: float, fps: float, speed: float, where: str = "speed") -> np.ndarray:
     """The flight times (s) of the frames of a flight from ``t0`` to ``t1`` (s) shown at
     ``fps`` frames per second, ``speed`` flight seconds per video second: ``ceil((t1 - t0)
-    fps / speed) + 1`` frames ``speed / fps`` s apart, the last at ``t1``."""
+    fps / speed) + 1`` frames ``speed / fps`` s apart, the last at ``t1``; ``InputError``
+    naming ``where`` past ``MAX_FRAMES``."""
     n = math.ceil((t1 - t0) * fps / speed - 1e-9) + 1
     if n > MAX_FRAMES:
         raise InputError(
-            "--speed", None, f"{n} frames at {fps:g} fps: over {MAX_FRAMES}; give a larger --speed"
+            where, None, f"{n} frames at {fps:g} fps: over {MAX_FRAMES}; give a larger speed-up"
         )
     return np.minimum(t0 + np.arange(n) * (speed / fps), t1)
 
@@ -725,9 +761,9 @@ def render_video(
     bad argument or a scene MuJoCo cannot build, ``RenderBackendError`` when no offscreen
     OpenGL works. Returns a ``VideoInfo``."""
     camera = check_camera(camera, "camera")
-    speed = check_positive(speed, "--speed", 1e6)
-    fps = check_positive(fps, "--fps", MAX_FPS)
-    target = check_target(path)
+    speed = check_positive(speed, "speed", MAX_SPEED)
+    fps = check_positive(fps, "fps", MAX_FPS)
+    target = check_target(path, "path")
     check_side(width, "width"), check_side(height, "height")
     flight = _Flight.of(result)
     times = frame_times(float(flight.t[0]), float(flight.t[-1]), fps, speed)
