@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from quadfield.errors import InputError
@@ -127,6 +127,8 @@ def test_a_frame_is_not_blank_and_shows_every_obstacle_kind():
 def test_the_vehicle_and_its_attitude_are_drawn_where_they_project(x, y, z, yaw, roll, pitch):
     sc = scenario([SPHERE], start=(0.0, 0.0, 2.0), goal=(5.0, -3.0, 2.0))
     p = np.array([x, y, z])
+    assume(np.linalg.norm(p - [0.0, 0.0, 2.0]) > 0.6)  # the start marker would hide parts,
+    assume(np.hypot(x - 5.0, y + 3.0) > 3.5)  # the goal's pole could stand before the camera
     res = hover(sc, p, (roll, pitch, yaw))
     arm = sc._vehicle.arm_length_m
     R = np.asarray(rotation_WB(roll, pitch, yaw))
