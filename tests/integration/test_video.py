@@ -73,7 +73,8 @@ def project(scene, point) -> tuple[float, float]:
     right = np.cross(forward, up)
     v = np.asarray(point, dtype=float) - pos
     depth = v @ forward
-    assert depth > 0, "behind the camera"
+    if depth <= 0:
+        return math.nan, math.nan  # behind the camera
     focal = 0.5 * scene.height / math.tan(math.radians(0.5 * scene.model.vis.global_.fovy))
     return 0.5 * scene.width + focal * (v @ right) / depth, 0.5 * scene.height - focal * (
         v @ up
@@ -171,6 +172,11 @@ def test_an_obstacle_is_drawn_where_it_projects(centre, radius, camera):
         column, row = project(scene, c)
         if not (2 <= column < W - 2 and 2 <= row < H - 2):
             assert camera == "follow"  # the overview frames every obstacle
+            return
+        # the vehicle and start marker (at the start), the goal and its pole may stand in front
+        markers = [start, *(goal * [1, 1, k] for k in np.linspace(0.0, 1.0, 21))]
+        near = [np.hypot(*(np.array(project(scene, m)) - (column, row))) for m in markers]
+        if min((d for d in near if np.isfinite(d)), default=math.inf) < 25.0:
             return
         assert seen(ids, (column, row), 0) == {scene.layout.obstacles[0]}
 
