@@ -317,6 +317,18 @@ def _is_ground(row: np.ndarray, floor_z: float) -> bool:
     )
 
 
+def _goal_pole(goal: np.ndarray, r_goal: float, floor_z: float) -> str:
+    """A thin pole from the floor at ``floor_z`` (m) up to the goal marker (radius ``r_goal``,
+    m): where the goal is in depth. A goal on the floor gets a point in its marker instead."""
+    top = float(goal[2]) - r_goal
+    if top - floor_z > 1e-3 * r_goal:
+        return (
+            f'<geom name="goal_pole" type="cylinder" fromto="{_f([goal[0], goal[1], floor_z])} '
+            f'{_f([goal[0], goal[1], top])}" size="{0.1 * r_goal!r}" material="goal"/>'
+        )
+    return f'<geom name="goal_pole" type="sphere" pos="{_f(goal)}" size="{0.1 * r_goal!r}" material="goal"/>'
+
+
 def _f(values: Any) -> str:
     return " ".join(repr(float(v)) for v in np.ravel(values))
 
@@ -388,10 +400,10 @@ def display_mjcf(result: Any, width: int = 1280, height: int = 720) -> tuple[str
         + f'<geom name="goal" type="sphere" pos="{_f(goal)}" size="{r_goal!r}" material="goal"/>'
         f'<geom name="start" type="sphere" pos="{_f(start)}" size="{0.3 * r_goal!r}" '
         'material="start"/>'
-        f'<geom name="goal_pole" type="cylinder" '
-        f'fromto="{_f([goal[0], goal[1], floor_z])} {_f([goal[0], goal[1], goal[2] - r_goal])}" '
-        f'size="{0.1 * r_goal!r}" material="goal"/>'
-        '<body name="vehicle" mocap="true">' + _vehicle_geoms(arm) + "</body>"
+        + _goal_pole(goal, r_goal, floor_z)
+        + '<body name="vehicle" mocap="true">'
+        + _vehicle_geoms(arm)
+        + "</body>"
         "</worldbody></mujoco>"
     )
     n = len(geoms)
