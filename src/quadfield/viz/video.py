@@ -1,4 +1,4 @@
-"""A 3D video of a flight, rendered offscreen with MuJoCo's renderer (design §5.9).
+"""A 3D video of a flight, rendered offscreen with MuJoCo's renderer.
 
 The scene is an MJCF of its own, built from the run (``display_mjcf``): a grid floor, the
 obstacles as the MuJoCo plant's geoms (``physics.mujoco_plant.obstacle_geoms``; an infinite
