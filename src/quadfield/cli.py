@@ -123,12 +123,14 @@ def run(
         str, typer.Argument(help="A built-in name (see `scenarios`) or a TOML file.")
     ],
     plant: Annotated[
-        str,
+        str | None,
         typer.Option(
-            help="model: eq. (4) + FL; chain: ideal integrators; mujoco: the MuJoCo engine.",
+            help="model: eq. (4) + FL; chain: ideal integrators; mujoco: the MuJoCo engine "
+            "[default: the scenario's plant, model unless it names another].",
             metavar="model|chain|mujoco",
+            show_default=False,
         ),
-    ] = "model",
+    ] = None,
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/run"),
     set_: SetOption = None,
     figures: Annotated[bool, typer.Option(help="Write the PNG figures.")] = True,
@@ -137,14 +139,16 @@ def run(
     ] = False,
     force: ForceOption = False,
 ) -> None:
-    """Run one scenario: writes metrics.json, trajectory.csv, the figures and manifest.json
-    into --out, as one unit (the folder holds this run whole, or the previous one whole)."""
+    """Run one scenario: writes metrics.json, trajectory.csv, scenario.toml, the figures and
+    manifest.json into --out, as one unit (the folder holds this run whole, or the previous
+    one whole)."""
     from quadfield.sim.compile import as_plant
 
     try:
         if view_3d and not figures:
             raise InputError("--3d", None, "draws a figure: give --3d or --no-figures, not both")
-        as_plant(plant, "--plant", None)
+        if plant is not None:
+            as_plant(plant, "--plant", None)
     except InputError as exc:
         _fail(exc)
     from quadfield.viz.background import FigureWorker
@@ -158,12 +162,12 @@ def run(
             worker.close()
 
 
-RUN_WRITES = "metrics.json, trajectory.csv and the figures"
+RUN_WRITES = "metrics.json, trajectory.csv, scenario.toml and the figures"
 
 
 def _run(
     scenario: str,
-    plant: str,
+    plant: str | None,
     out: Path,
     sets: list[str],
     worker: FigureWorker | None,
@@ -174,6 +178,7 @@ def _run(
 
     with _output_unit(out, force, RUN_WRITES, "run") as unit:
         sc = load_scenario(scenario, sets)
+        plant = plant or sc.plant
         result, names, interrupted, figure_error = _fly_and_write(sc, plant, unit, worker, view_3d)
     paths = [out / name for name in names]
     if interrupted:
@@ -205,6 +210,8 @@ def _fly_and_write(
     None). Ctrl-C during the run keeps what was computed (status ``interrupted``); before
     the first step, or before anything was written, nothing replaces the previous outputs."""
     from quadfield.io.outputs import MANIFEST
+    from quadfield.scenario.loader import scenario_to_toml
+    from quadfield.sim.result import atomic_write
     from quadfield.sim.simulation import RunInterrupted, simulate
     from quadfield.viz.background import FigureError
 
@@ -221,6 +228,8 @@ def _fly_and_write(
             worker.start_drawing(result, unit.path, view_3d=view_3d)
         written.append(result.write_metrics(unit.path / "metrics.json"))
         written.append(result.to_csv(unit.path / "trajectory.csv"))
+        text = scenario_to_toml(sc)  # what was flown, --set included: `run` takes it back
+        written.append(atomic_write(unit.path / "scenario.toml", lambda f: f.write(text)))
         if worker and not interrupted:
             try:
                 written += worker.finish()
@@ -295,21 +304,42 @@ def _print_metrics(metrics: dict, title: str) -> None:
 def paper(
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("out/paper"),
     force: ForceOption = False,
+    video: Annotated[
+        bool, typer.Option(help="Render one video per Gazebo run (about 30 s each here).")
+    ] = True,
 ) -> None:
-    """Reproduce the report's MATLAB part: Sim 1–3 on both plants, the k_a study, figures, report.md."""
-    with _output_unit(out, force, "the figures, metrics.json and report.md", "paper") as unit:
-        paths = _reproduce(unit.path)
+    """Reproduce the report: its MATLAB half (Sim 1–3 on the model and chain plants, the k_a
+    study) and its Gazebo half on MuJoCo (Sim 1–3 with the authors' set-up, fig. 5's yaw-rate
+    noise, a video of each), figures, metrics.json and report.md."""
+    if video:
+        _check_renderer()
+    writes = "the figures, videos, metrics.json and report.md"
+    with _output_unit(out, force, writes, "paper") as unit:
+        paths = _reproduce(unit.path, video)
         unit.commit()
     _say(
         f"wrote {len(paths) + 1} files into {out}/, manifest.json included (see {out / 'report.md'})"
     )
 
 
-def _reproduce(folder: Path) -> list[Path]:
-    """Fly the report's runs with a progress bar; write the outputs into ``folder``."""
+def _check_renderer() -> None:
+    """Before any work: an offscreen OpenGL for the videos, or one line and exit 1."""
+    from quadfield.viz.video import RenderBackendError, gl_backend
+
+    try:
+        gl_backend()
+    except RenderBackendError as exc:
+        _complain("error:", f"{exc} (or give --no-video)")
+        raise typer.Exit(code=1) from None
+
+
+def _reproduce(folder: Path, videos: bool = False) -> list[Path]:
+    """Fly the report's runs with a progress bar; write the outputs (and the Gazebo runs'
+    videos when ``videos``) into ``folder``."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from quadfield import paper as reproduction
+    from quadfield import paper_gazebo
 
     plan = reproduction.planned_runs()
     with Progress(
@@ -325,7 +355,16 @@ def _reproduce(folder: Path) -> list[Path]:
             lambda label: progress.update(task, advance=1, description=label)
         )
         progress.update(task, description="figures and report")
-        paths = reproduction.write_outputs(runs, folder)
+        frames = None
+        if videos:
+            total = paper_gazebo.video_frames(runs.gazebo)
+            frames = progress.add_task("videos", total=total)
+        paths = reproduction.write_outputs(
+            runs,
+            folder,
+            videos=videos,
+            progress=(lambda done, n: progress.advance(frames)) if frames is not None else None,
+        )
         progress.update(task, advance=1, description="done")
     return paths
 

@@ -71,7 +71,9 @@ STYLES = ({"color": "tab:blue"}, {"color": "tab:red", "ls": "--", "lw": 1.2})
 
 def planned_runs() -> list[tuple[str, str, list[str]]]:
     """``(label, scenario name, overrides)`` of every Gazebo-half run, in order."""
-    plan = [(f"report-gazebo-sim{sim}", f"report-gazebo-sim{sim}", []) for sim in SIMS]
+    plan: list[tuple[str, str, list[str]]] = [
+        (f"report-gazebo-sim{sim}", f"report-gazebo-sim{sim}", []) for sim in SIMS
+    ]
     for label, sets in YAW_NOISE_RUNS.items():
         if sets:  # the noiseless one is the Gazebo Sim 1 run itself
             plan.append((f"fig. 5: {label}", "report-gazebo-sim1", list(sets)))
@@ -178,14 +180,14 @@ def write_videos(
     return paths
 
 
-def video_frames() -> int:
-    """Frames of all the videos ``write_videos`` renders (for progress bars)."""
+def video_frames(runs: dict[str, Result]) -> int:
+    """Frames of all the videos ``write_videos`` renders of ``runs`` (for progress bars)."""
     from quadfield.viz.video import frame_times
 
     total = 0
     for sim in SIMS:
-        duration = load_scenario(f"report-gazebo-sim{sim}").duration_s
-        total += len(frame_times(0.0, duration, 30.0, VIDEO_SPEED))
+        t = gazebo_run(runs, sim).t
+        total += len(frame_times(float(t[0]), float(t[-1]), 30.0, VIDEO_SPEED))
     return total
 
 

@@ -105,9 +105,12 @@ def read_trajectory(path: Path) -> tuple[list[str], np.ndarray]:
 
 def test_run_writes_the_outputs_and_reports_them(sim1_run):
     out, proc = sim1_run
-    for name in ("metrics.json", "trajectory.csv", *FIGURES):
+    for name in ("metrics.json", "trajectory.csv", "scenario.toml", *FIGURES):
         assert (out / name).is_file(), name
         assert f"wrote {out / name}" in proc.stdout
+    # what was flown, --set included, and `run` flies it back to the same metrics
+    again = quadfield.load_scenario(str(out / "scenario.toml"))
+    assert quadfield.simulate(again).metrics == json.loads((out / "metrics.json").read_text())
     assert "Traceback" not in proc.stderr
     assert "stopped early" not in proc.stderr
 
@@ -347,7 +350,7 @@ def test_duration_too_long_to_store(tmp_path, duration):
 
 # --- the output folder ------------------------------------------------------------------------
 
-RUN_WRITES = "metrics.json, trajectory.csv and the figures"
+RUN_WRITES = "metrics.json, trajectory.csv, scenario.toml and the figures"
 
 
 def not_empty_line(out: Path, writes: str = RUN_WRITES) -> str:
@@ -382,7 +385,7 @@ def test_force_replaces_what_run_writes_and_leaves_the_rest(tmp_path):
     assert json.loads((out / "metrics.json").read_text()) == expected.metrics
     png_size(out / "xy.png")
     assert (out / "notes.txt").read_text() == "mine"
-    written = {"metrics.json", "trajectory.csv", "manifest.json", *FIGURES}
+    written = {"metrics.json", "trajectory.csv", "scenario.toml", "manifest.json", *FIGURES}
     assert {p.name for p in out.iterdir()} == written | {"notes.txt"}  # no temporary left
 
 
@@ -394,6 +397,7 @@ def test_an_empty_existing_out_needs_no_force(tmp_path):
     assert {p.name for p in tmp_path.iterdir()} == {
         "metrics.json",
         "trajectory.csv",
+        "scenario.toml",
         "manifest.json",
     }
 
@@ -467,6 +471,7 @@ def test_two_runs_at_once_into_different_folders(tmp_path):
         assert {p.name for p in out.iterdir()} == {
             "metrics.json",
             "trajectory.csv",
+            "scenario.toml",
             "manifest.json",
             *FIGURES,
         }
@@ -556,6 +561,7 @@ def test_run_3d_also_writes_the_3d_view(tmp_path):
     assert {p.name for p in tmp_path.iterdir()} == {
         "metrics.json",
         "trajectory.csv",
+        "scenario.toml",
         "manifest.json",
         *names,
     }
@@ -580,17 +586,17 @@ def test_paper_writes_the_report(tmp_path):
     others left."""
     (tmp_path / "notes.txt").write_text("mine")
     (tmp_path / "report.md").write_text("old report")
-    proc = quadfield_cli("paper", "--out", str(tmp_path), "--force", timeout=300)
+    proc = quadfield_cli("paper", "--out", str(tmp_path), "--force", "--no-video", timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert "Traceback" not in proc.stderr
     assert (tmp_path / "notes.txt").read_text() == "mine"
     report = (tmp_path / "report.md").read_text()
-    assert "## Metrics" in report
+    assert "### Metrics" in report
     assert "| run | plant | status |" in report
     for name in ("report-sim1", "report-sim2", "report-sim3", "report-sim1-figures"):
         assert f"| {name} | model |" in report
         assert f"| {name} | chain |" in report
-    assert "## The report's claims" in report
+    assert "### The report's claims" in report
     assert "Sharp turn near (3, 3)" in report
     assert "x(t) = y(t) in Sim 2" in report
     metrics = json.loads((tmp_path / "metrics.json").read_text())
@@ -603,3 +609,56 @@ def test_paper_writes_the_report(tmp_path):
         for png in pngs:
             png_size(png)
             assert f"({png.name})" in report
+    # the Gazebo half: its figures, its runs' metrics, fig. 5's bands, no video asked for
+    assert (
+        "## The Gazebo half, on MuJoCo" in report and "### The yaw-rate noise of fig. 5" in report
+    )
+    for stem in ("fig05_yaw_rate_noise", "fig08_sim1_xy_gazebo", "fig09_sim2_xz_yz_gazebo",
+                 "fig10_sim3_xy_gazebo", "fig13_sim1_outputs_gazebo",
+                 "fig14_sim2_outputs_gazebo", "fig15_sim3_outputs_gazebo"):  # fmt: skip
+        png_size(tmp_path / f"{stem}.png")
+        assert f"({stem}.png)" in report
+    for sim in (1, 2, 3):
+        gazebo = metrics[f"report-gazebo-sim{sim}/mujoco"]
+        assert gazebo["status"] == "completed" and gazebo["min_clearance_m"] > 0
+    bands = metrics["fig. 5"]["yaw_rate_band_radps"]
+    assert (
+        bands["finite differences, velocity noise"]
+        > 100 * bands["state derivatives, velocity noise"]
+    )
+    assert not list(tmp_path.glob("*.mp4")) and ".mp4" not in report
+
+
+@pytest.mark.slow
+def test_paper_writes_one_video_per_gazebo_run(tmp_path):
+    """``paper_gazebo.write_videos`` on short runs: one MP4 each, its frames as counted."""
+    import imageio.v3 as iio
+
+    from quadfield import paper_gazebo
+    from quadfield.viz.video import frame_times
+
+    runs = {
+        f"report-gazebo-sim{sim}": quadfield.simulate(
+            quadfield.load_scenario(f"report-gazebo-sim{sim}", ["duration_s=2"])
+        )
+        for sim in (1, 2, 3)
+    }
+    paths = paper_gazebo.write_videos(runs, tmp_path)
+    assert [p.name for p in paths] == [f"video_sim{sim}_gazebo.mp4" for sim in (1, 2, 3)]
+    expected = len(frame_times(0.0, 2.0, 30.0, paper_gazebo.VIDEO_SPEED))
+    assert paper_gazebo.video_frames(runs) == 3 * expected
+    for path in paths:
+        assert sum(1 for _ in iio.imiter(path)) == expected, path
+
+
+def test_run_flies_the_plant_the_scenario_names(tmp_path):
+    """The Gazebo built-ins name the mujoco plant; --plant overrides it."""
+    for plant, args in (("mujoco", []), ("model", ["--plant", "model"])):
+        out = tmp_path / plant
+        proc = quadfield_cli(
+            "run", "report-gazebo-sim1", "--no-figures", "--set", "duration_s=0.5",
+            "--out", str(out), *args,
+        )  # fmt: skip
+        assert proc.returncode == 0, proc.stderr
+        assert json.loads((out / "manifest.json").read_text())["plant"] == plant
+        assert f"report-gazebo-sim1 ({plant})" in proc.stdout

@@ -267,7 +267,7 @@ def test_force_keeps_a_users_files_and_drops_the_previous_runs(tmp_path):
     proc = cli(*run_args(out, 2.0, "--no-figures", "--force"))
     assert proc.returncode == 0, proc.stderr
     manifest = whole(out, others=frozenset({"notes.txt"}))
-    assert set(manifest["files"]) == {"metrics.json", "trajectory.csv"}
+    assert set(manifest["files"]) == {"metrics.json", "trajectory.csv", "scenario.toml"}
     assert (out / "notes.txt").read_text() == "mine"
     (out / "sub").mkdir()
     refused = cli(*run_args(out, 1.0, "--no-figures", "--force"))

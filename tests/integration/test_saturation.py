@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import quadfield
@@ -40,16 +40,18 @@ def _derivative(U1: float, eta: float, Ut1: float) -> tuple[float, float]:
 @given(
     st.floats(0.0, 25.0), st.floats(-100.0, 100.0), st.floats(-1e3, 1e3),
 )  # fmt: skip
+@example(0.0, 2.2250738585072014e-308, -1.4982802730119636e-225)  # eta * U1~ underflows
 def test_the_extension_is_eq15_inside_the_band_and_never_winds_out_at_a_bound(U1, eta, Ut1):
     dU1, deta = _derivative(U1, eta, Ut1)
     if LO < U1 < HI:  # inside: the dynamic extension of eq. (15) unchanged
         assert (dU1, deta) == (eta, Ut1)
         return
     outward = 1.0 if U1 >= HI else -1.0
-    # U1 never moves further out, eta never grows further out
+    # U1 never moves further out, eta never grows further out (signs compared, not products:
+    # products of tiny values underflow)
     assert dU1 * outward <= 0.0
-    assert dU1 == (eta if eta * outward <= 0 else 0.0)
-    if eta * outward >= 0 and Ut1 * outward > 0:
+    assert dU1 == (0.0 if np.sign(eta) == outward else eta)
+    if np.sign(eta) != -outward and np.sign(Ut1) == outward:
         assert deta == 0.0
     else:
         assert deta == Ut1
@@ -68,7 +70,7 @@ def test_a_held_tick_keeps_u1_in_the_band_and_matches_the_exact_tick_inside(U1, 
     elif LO <= U1 <= HI:
         assert LO <= state[0] <= HI
     outward = 1.0 if U1 >= HI else (-1.0 if U1 <= LO else 0.0)
-    if outward and eta * outward >= 0 and Ut1 * outward > 0:
+    if outward and np.sign(eta) != -outward and np.sign(Ut1) == outward:
         assert state[1] == eta  # frozen: no windup while it pushes out
 
 

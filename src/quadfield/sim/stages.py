@@ -351,13 +351,20 @@ def _pushing_out(U1, rate, lo, hi) -> bool:
     return (hi <= U1 and rate > 0.0) or (lo >= U1 and rate < 0.0)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _winding_out(U1, eta, Ut1, lo, hi) -> bool:
+    """Whether U1 (N) sits at a bound of [lo, hi] (N), U1~ (N/s^2) drives eta (N/s) further
+    out and eta does not point back in (signs compared, not multiplied: no underflow)."""
+    return (hi <= U1 and Ut1 > 0.0 and eta >= 0.0) or (lo >= U1 and Ut1 < 0.0 and eta <= 0.0)
+
+
 @_kernel
 def _saturated_state_derivative(ctrl, xs, Ut1, out) -> None:
     # conditional integration: at a bound U1 stops where eta would carry it out, and eta stops
     # where U1~ would wind it further out; otherwise the dynamic extension of eq. (15)
     lo, hi, U1, eta = ctrl.thrust_min_N, ctrl.thrust_max_N, xs[S.U1], xs[S.ETA]
     out[S.U1] = 0.0 if _pushing_out(U1, eta, lo, hi) else eta
-    out[S.ETA] = 0.0 if _pushing_out(U1, Ut1, lo, hi) and eta * Ut1 >= 0.0 else Ut1
+    out[S.ETA] = 0.0 if _winding_out(U1, eta, Ut1, lo, hi) else Ut1
 
 
 @_kernel
@@ -372,7 +379,7 @@ def _saturated_advance(ctrl, state, period, Ut1) -> None:
     # the held tick of the saturated extension: eta frozen while U1~ winds it out at a bound,
     # U1 integrated and clamped to the band
     lo, hi, U1, eta = ctrl.thrust_min_N, ctrl.thrust_max_N, state[0], state[1]
-    if _pushing_out(U1, Ut1, lo, hi) and eta * Ut1 >= 0.0:
+    if _winding_out(U1, eta, Ut1, lo, hi):
         Ut1 = 0.0
     if _pushing_out(U1, eta, lo, hi):
         state[1] = eta + period * Ut1

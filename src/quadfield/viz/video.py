@@ -1,4 +1,4 @@
-"""A 3D video of a flight, rendered offscreen with MuJoCo's renderer.
+"""A 3D video of a flight, rendered offscreen with MuJoCo's renderer (design §5.9).
 
 The scene is an MJCF of its own, built from the run (``display_mjcf``): a grid floor, the
 obstacles as the MuJoCo plant's geoms (``physics.mujoco_plant.obstacle_geoms``; an infinite
@@ -6,7 +6,7 @@ cylinder and a half-space cut to the flight's extent, for display only), the sta
 goal as markers, and the vehicle as a mocap body: a quadrotor in the plus configuration, its
 four arms of the vehicle's arm length along the body axes, a rotor disc at each tip, the front
 (+x, rotor 2) in red. For each frame the vehicle is put at the flight's pose at that instant
-(the stored output steps, interpolated linearly), and the path flown so far (thin capsules)
+(the stored output steps, interpolated linearly), and the path flown so far (a line)
 and the rays of the latest kept laser scan (lines from where it was taken to its returns) are
 added to the scene as decoration geoms.
 
