@@ -22,6 +22,7 @@ from quadfield.physics.mujoco_plant import (
     quat_from_rpy,
     read_state,
     rpy_from_quat,
+    scene_mjcf,
     write_state,
 )
 from quadfield.scenario.checks import obstacle_arrays
@@ -223,3 +224,36 @@ def test_mujoco_follows_the_continuous_model_to_the_tolerance_of_its_hold(name):
     predicted = e2 * e2 / e4
     observed = gap(quadfield.simulate(sc, "mujoco"))
     assert 0.75 * predicted <= observed <= 1.25 * predicted, (observed, predicted, e2, e4)
+
+
+def test_a_capsule_of_no_length_is_a_sphere_in_the_scene():
+    """MuJoCo refuses a capsule whose ends coincide; the scene holds the sphere it is, and
+    MuJoCo's rays meet it where ``world.shapes`` does."""
+    sc = quadfield.load_scenario(
+        "report-sim1",
+        [
+            "duration_s=0.5",
+            'obstacles=[{type="capsule", a_m=[3, 3, 7], b_m=[3, 3, 7], radius_m=0.6}]',
+        ],
+    )
+    kinds, data = obstacle_arrays(sc)
+    model = mujoco.MjModel.from_xml_string(
+        scene_mjcf(sc._vehicle, kinds, data, sc.dt_s, sc.navigation.radius_m)
+    )
+    d = mujoco.MjData(model)
+    mujoco.mj_forward(model, d)
+    rng = np.random.default_rng(2)
+    geomid = np.zeros(1, dtype=np.int32)
+    hits = 0
+    for _ in range(200):
+        p = rng.uniform(-2, 8, 3)
+        if nearest(kinds, data, *p)[1] <= 0:
+            continue
+        v = np.array([3.0, 3.0, 7.0]) + rng.uniform(-0.5, 0.5, 3) - p
+        v /= np.linalg.norm(v)
+        theirs = mujoco.mj_ray(model, d, p, v, None, 1, model.body("vehicle").id, geomid)
+        ours = cast_ray(kinds, data, *p, *v, 100.0)[0]
+        hits += math.isfinite(ours)
+        assert ours == pytest.approx(theirs if theirs >= 0 else math.inf, abs=1e-9)
+    assert hits > 50
+    assert quadfield.simulate(sc, "mujoco").metrics["status"] == "completed"

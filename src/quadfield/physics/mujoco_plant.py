@@ -72,6 +72,8 @@ def obstacle_geoms(kinds: np.ndarray, data: np.ndarray) -> list[str]:
                 f'<geom type="plane" pos="{_numbers(c)}" zaxis="{_numbers(row[3:6])}" '
                 f'size="0 0 1"/>'
             )
+        elif kind == CAPSULE and np.array_equal(row[0:3], row[3:6]):  # a capsule of no length
+            geoms.append(f'<geom type="sphere" pos="{_numbers(c)}" size="{_numbers(row[6:7])}"/>')
         elif kind == CAPSULE:
             geoms.append(
                 f'<geom type="capsule" fromto="{_numbers(row[0:6])}" size="{_numbers(row[6:7])}"/>'

@@ -95,6 +95,11 @@ def _all_finite(x: np.ndarray) -> bool:
     return True
 
 
+VELOCITY_NOISE_STREAM = 1
+"""The velocity noise draws from ``default_rng((laser.seed, VELOCITY_NOISE_STREAM))``: a stream
+of its own, apart from the laser's ``default_rng(laser.seed)``."""
+
+
 def simulate_sampled(scenario: Scenario, control_period_s: float, engine: str = "model") -> Result:
     """Fly ``scenario`` on the model plant with the controller sampled every
     ``control_period_s`` (s) and its inputs held in between (the plant stepped by RK4 at the
@@ -106,8 +111,8 @@ def simulate_sampled(scenario: Scenario, control_period_s: float, engine: str = 
     ``engine`` steps the rigid body between ticks: "model" (eq. 4 by RK4 at ``dt_s``) or
     "mujoco" (the MuJoCo physics engine, its RK4 at ``dt_s``; ``physics.mujoco_plant``).
     The scenario's ``[controller]`` sets what the controller measures: the velocity with
-    Gaussian noise of ``velocity_noise_mps`` (m/s, from the run's generator; the rows keep the
-    true state), and the outputs' acceleration and jerk from the state (``derivatives =
+    Gaussian noise of ``velocity_noise_mps`` (m/s, from its own generator seeded by
+    ``laser.seed``; the rows keep the true state), and the outputs' acceleration and jerk from the state (``derivatives =
     "state"``) or by finite differences over the period (``"finite_difference"``).
     """
     run = compile_run(scenario, Plant.MUJOCO if engine == "mujoco" else Plant.MODEL)
@@ -140,6 +145,8 @@ def simulate_sampled(scenario: Scenario, control_period_s: float, engine: str = 
     period = sub * sc.dt_s
     spec = controller_spec(spec, sc, period)
     noise = sc.controller.velocity_noise_mps
+    # the velocity noise's own stream, so that it leaves the laser's draws as they are (§10.4)
+    noise_rng = np.random.default_rng((sc.laser.seed, VELOCITY_NOISE_STREAM))
     x_seen = np.zeros(S.N_PLANT)  # the state the controller measures
     n_ticks = cfg.n_steps // sub
     forces = KERNELS[type(spec.allocation)].forces
@@ -178,7 +185,7 @@ def simulate_sampled(scenario: Scenario, control_period_s: float, engine: str = 
                 n_scans += scan(k * sub, xs)
             if noise > 0.0:  # the measured velocity carries Gaussian noise
                 x_seen[:] = x
-                x_seen[S.VX : S.VX + 3] += noise * run.rng.standard_normal(3)
+                x_seen[S.VX : S.VX + 3] += noise * noise_rng.standard_normal(3)
                 st, guard, rho, rho_s, U1, U2, U3, U4 = tick(spec, ctrl, x_seen, t, period, scr)
                 scr.xm[S.VX : S.VX + 3] = x[S.VX : S.VX + 3]  # rows and guards: the true state
             else:
