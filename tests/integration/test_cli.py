@@ -486,7 +486,7 @@ def test_two_runs_at_once_into_different_folders(tmp_path):
 def test_paper_refuses_a_non_empty_out(tmp_path):
     (tmp_path / "notes.txt").write_text("mine")
     line = assert_one_line_error(quadfield_cli("paper", "--out", str(tmp_path)))
-    assert line == not_empty_line(tmp_path, "the figures, metrics.json and report.md")
+    assert line == not_empty_line(tmp_path, "the figures, videos, metrics.json and report.md")
     assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
 
 

@@ -316,8 +316,15 @@ def test_frame_times_cover_the_flight():
     assert np.allclose(np.diff(times)[:-1], 4.0 / 30.0)
 
 
-def test_a_scene_mujoco_cannot_build_is_one_input_error():
+def test_a_scene_mujoco_cannot_build_is_one_input_error(monkeypatch):
+    """Every obstacle the schema accepts builds (a capsule of no length is written as its
+    sphere); a geom MuJoCo refuses is still one line naming the obstacle."""
+    from quadfield.physics import mujoco_plant
+
     sc = scenario([{"type": "capsule", "a_m": [3, 3, 2], "b_m": [3, 3, 2], "radius_m": 0.5}])
+    video.check_scene(sc)
+    refused = '<geom type="capsule" fromto="3 3 2 3 3 2" size="0.5"/>'
+    monkeypatch.setattr(mujoco_plant, "obstacle_geoms", lambda kinds, data: [refused])
     with pytest.raises(InputError) as caught:
         video.check_scene(sc)
     assert "MuJoCo cannot build it" in caught.value.message
@@ -398,14 +405,7 @@ def test_cli_refuses_bad_sources_and_targets(tmp_path):
     one_line_error(cli(str(tmp_path)), 2, "trajectory.csv")
     (tmp_path / "d.mp4").mkdir()
     one_line_error(cli("report-sim1", "--out", str(tmp_path / "d.mp4")), 2, "not a regular file")
-    bad = tmp_path / "cap.toml"
-    bad.write_text(
-        'name = "cap"\n[start]\nposition_m = [0.0, 0.0, 1.0]\n[goal]\nposition_m = [2.0, 0.0, 1.0]\n'
-        '[[obstacles]]\ntype = "capsule"\na_m = [1.0, 2.0, 1.0]\nb_m = [1.0, 2.0, 1.0]\n'
-        "radius_m = 0.3\n"
-    )
-    one_line_error(cli(str(bad), "--out", str(tmp_path / "c.mp4")), 2, "MuJoCo cannot build it")
-    assert sorted(os.listdir(tmp_path)) == ["cap.toml", "d.mp4"]
+    assert sorted(os.listdir(tmp_path)) == ["d.mp4"]
 
 
 def test_a_backend_that_does_not_work_is_one_line_exit_1(tmp_path):
