@@ -27,7 +27,7 @@ from quadfield.physics.mujoco_plant import (
 )
 from quadfield.scenario.checks import obstacle_arrays
 from quadfield.sim.sampled import simulate_sampled
-from quadfield.world.shapes import HALFSPACE, cast_ray, nearest
+from quadfield.world.shapes import CAPSULE, HALFSPACE, cast_ray, nearest
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -257,3 +257,54 @@ def test_a_capsule_of_no_length_is_a_sphere_in_the_scene():
         assert ours == pytest.approx(theirs if theirs >= 0 else math.inf, abs=1e-9)
     assert hits > 50
     assert quadfield.simulate(sc, "mujoco").metrics["status"] == "completed"
+
+
+def test_the_scene_gives_the_signed_distance_of_every_obstacle_kind():
+    """MuJoCo's own distance query (``mj_geomDistance``) from a small sphere on the vehicle
+    to each obstacle geom, plus the sphere's radius, is the signed distance ``world.shapes``
+    gives, outside and inside every kind (the infinite cylinder as a long one, the half-space
+    as a plane). Observed within 3e-15 m; asserted to 1e-9 m."""
+    from quadfield.world.shapes import distance_to
+
+    obstacles = (
+        '[{type="sphere", center_m=[4, 0, 7], radius_m=1},'
+        ' {type="cylinder", center_m=[0, 5], radius_m=0.8},'
+        ' {type="cylinder", center_m=[-4, 0, 7], radius_m=0.5, axis=[1, 1, 0], length_m=3},'
+        ' {type="box", center_m=[0, -5, 7], size_m=[1, 2, 3], rotation_rpy_rad=[0.3, 0.2, 0.1]},'
+        ' {type="halfspace", point_m=[0, 0, -1], normal=[0, 0.1, 1]},'
+        ' {type="capsule", a_m=[3, 3, 6], b_m=[4, 4, 8], radius_m=0.4}]'
+    )
+    sc, plant = plant_for(
+        "report-sim1",
+        sets=(
+            f"obstacles={obstacles}", "start.position_m=[0, 0, 7]", "goal.position_m=[1, 1, 7]",
+            "navigation.radius_m=0.05",
+        ),
+    )  # fmt: skip
+    kinds, data = obstacle_arrays(sc)
+    m, d = plant.model, plant.data
+    vehicle = m.body("vehicle").id
+    probe = next(g for g in range(m.ngeom) if m.geom_bodyid[g] == vehicle)
+    radius = float(m.geom_size[probe][0])
+    distance = getattr(distance_to, "py_func", distance_to)
+    rng = np.random.default_rng(1)
+    fromto = np.zeros(6)
+    checked = np.zeros((len(kinds), 2), dtype=int)  # outside, inside
+    # points anywhere, and as many near each obstacle (about half of those inside it)
+    centres = [
+        (row[0:3] + row[3:6]) / 2 if k == CAPSULE else row[0:3]
+        for k, row in zip(kinds, data, strict=True)
+    ]
+    points = [rng.uniform([-7, -8, -2], [7, 8, 10]) for _ in range(1200)]
+    points += [c + rng.uniform(-1.2, 1.2, 3) for c in centres for _ in range(100)]
+    for p in points:
+        d.qpos[:3], d.qpos[3:7] = p, (1.0, 0.0, 0.0, 0.0)
+        mujoco.mj_forward(m, d)
+        for i in range(len(kinds)):
+            ours = distance(kinds, data, i, *p)[0]
+            if abs(ours) > 3.0:
+                continue
+            theirs = mujoco.mj_geomDistance(m, d, probe, i, 10.0, fromto) + radius
+            assert theirs == pytest.approx(ours, abs=1e-9), (i, p)
+            checked[i, int(ours < 0)] += 1
+    assert np.all(checked >= 5), checked  # every kind, from outside and from inside
