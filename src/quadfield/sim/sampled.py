@@ -112,144 +112,223 @@ def simulate_sampled(scenario: Scenario, control_period_s: float, engine: str = 
     "mujoco" (the MuJoCo physics engine, its RK4 at ``dt_s``; ``physics.mujoco_plant``).
     The scenario's ``[controller]`` sets what the controller measures: the velocity with
     Gaussian noise of ``velocity_noise_mps`` (m/s, from its own generator seeded by
-    ``laser.seed``; the rows keep the true state), and the outputs' acceleration and jerk from the state (``derivatives =
-    "state"``) or by finite differences over the period (``"finite_difference"``).
+    ``laser.seed``; the rows keep the true state), and the outputs' acceleration and jerk from
+    the state (``derivatives = "state"``) or by finite differences over the period
+    (``"finite_difference"``). Ctrl-C raises ``RunInterrupted`` holding the ticks flown.
     """
-    run = compile_run(scenario, Plant.MUJOCO if engine == "mujoco" else Plant.MODEL)
-    sc, spec = run.scenario, run.spec
-    where = f"scenario '{sc.name}'"
-    if isinstance(control_period_s, bool) or not isinstance(control_period_s, int | float):
-        raise InputError(
-            where,
-            "control_period_s",
-            f"expected a number of seconds, got {type(control_period_s).__name__}",
-        )
-    sub = steps_ratio(control_period_s, sc.dt_s) if control_period_s > 0 else None
-    every = steps_ratio(sc.output_dt_s, control_period_s) if sub else None
-    if sub is None or every is None:
-        raise InputError(
-            where,
-            "control_period_s",
-            f"{control_period_s} s must be a whole multiple of dt_s = {sc.dt_s} s and divide "
-            f"output_dt_s = {sc.output_dt_s} s",
-        )
-    sensor = spec.sensor
-    if isinstance(sensor, LaserSensor) and sensor.params.scan_every % sub != 0:
-        raise InputError(
-            where,
-            "control_period_s",
-            f"{control_period_s} s does not divide the laser's scan period "
-            f"({sensor.params.scan_every * sc.dt_s:g} s): the scans are taken at ticks",
-        )
-    cfg, scr = spec.config, run.scratch
-    period = sub * sc.dt_s
-    spec = controller_spec(spec, sc, period)
-    noise = sc.controller.velocity_noise_mps
-    # the velocity noise's own stream, so that it leaves the laser's draws as they are (§10.4)
-    noise_rng = np.random.default_rng((sc.laser.seed, VELOCITY_NOISE_STREAM))
-    x_seen = np.zeros(S.N_PLANT)  # the state the controller measures
-    n_ticks = cfg.n_steps // sub
-    forces = KERNELS[type(spec.allocation)].forces
-    x = run.x0[: S.N_PLANT].copy()
-    ctrl = run.x0[S.U1 : S.ETA + 1].copy()
-    advance, scan_rays = _engine(engine, run, x, where)
-    rows, metrics = run.outputs.rows, run.outputs.metrics
-    _init_metrics(metrics)
-    status, reason, value, t_reason = Status.COMPLETED, Reason.NONE, math.nan, math.nan
-    stop, stop_value, t_stop = Reason.NONE, math.nan, math.nan
-    n_rows, n_scans, t = 0, 0, 0.0
-    xs = np.zeros(S.N_EXTENDED)
-    # the scanner's period in steps (0: exact sensing, nothing to sample)
-    scan_every = sensor.params.scan_every if isinstance(sensor, LaserSensor) else 0
-    if scan_every and scan_rays is not None:  # the engine casts the rays itself
-        scan = _engine_scan(run, scan_rays)
-    else:
-        scan = partial(sample, sensor, spec=spec, scr=scr, out=run.outputs, rng=run.rng)
-    # the per-tick kernels through their entry points for this run's argument types
-    tick = _direct(control_tick, spec, ctrl, x, 0.0, period, scr)
-    forces = _direct(forces, spec.allocation, 0.0, 0.0, 0.0, 0.0)
-    finite_row = _direct(_finite_row, rows[0])
-    accumulate = _direct(
-        _accumulate, metrics, 0.0, period, x, scr.xm, scr.outs, 0.0, 0.0, spec.goal, cfg, False
-    )
-    plausibility = _direct(_plausibility, scr.xm, cfg)
-    diverged = _direct(_diverged, scr.xm, cfg)
-    all_finite = _direct(_all_finite, x)
-    interrupted = False
+    flight = SampledFlight(scenario, control_period_s, engine)
     try:
-        for k in range(n_ticks + 1):
-            t = k * period
-            last = k == n_ticks
-            if scan_every and (k * sub) % scan_every == 0:  # a scan is due at this tick
-                xs[: S.N_PLANT], xs[S.U1 :] = x, ctrl
-                n_scans += scan(k * sub, xs)
-            if noise > 0.0:  # the measured velocity carries Gaussian noise
-                x_seen[:] = x
-                x_seen[S.VX : S.VX + 3] += noise * noise_rng.standard_normal(3)
-                st, guard, rho, rho_s, U1, U2, U3, U4 = tick(spec, ctrl, x_seen, t, period, scr)
-                scr.xm[S.VX : S.VX + 3] = x[S.VX : S.VX + 3]  # rows and guards: the true state
-            else:
-                st, guard, rho, rho_s, U1, U2, U3, U4 = tick(spec, ctrl, x, t, period, scr)
-            F = forces(spec.allocation, U1, U2, U3, U4)
-            bad_column = -1
-            if k % every == 0 and n_rows < rows.shape[0]:
-                _record(rows[n_rows], t, scr.xm, rho, rho_s, U2, U3, U4, F, scr.report[R_UT1])
-                bad_column = finite_row(rows[n_rows])
-                if bad_column < 0:  # a row that is not finite is not stored
-                    n_rows += 1
-            if st != FL_OK:
-                stop, stop_value, t_stop = Reason(st), guard, t
-                if status == Status.COMPLETED:
-                    status, reason, value, t_reason = Status.SINGULAR, stop, stop_value, t
-                break
-            f_min = min(F)
-            accumulate(metrics, t, period, x, scr.xm, scr.outs, rho, f_min, spec.goal, cfg, last)
-            if status == Status.COMPLETED:
-                if rho <= 0.0:
-                    status, reason, value, t_reason = Status.COLLIDED, Reason.COLLISION, rho, t
-                else:
-                    code, val = plausibility(scr.xm, cfg)
-                    if code:
-                        status, reason, value, t_reason = Status.IMPLAUSIBLE, Reason(code), val, t
-            code, val = diverged(scr.xm, cfg)
-            if code or bad_column >= 0:
-                stop, stop_value = (
-                    (Reason(code), val) if code else (Reason.NOT_FINITE_OUTPUT, float(bad_column))
-                )
-                t_stop = t
-                if status in (Status.COMPLETED, Status.IMPLAUSIBLE):
-                    status, reason, value, t_reason = Status.DIVERGED, stop, stop_value, t
-                break
-            if last:
-                break
-            x0_, y0_, z0_ = x[0], x[1], x[2]
-            advance(x, U1, U2, U3, U4, sub)
-            far = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
-            if not all_finite(x) or far > cfg.divergence_m:
-                t = (k + 1) * period
-                finite = bool(np.all(np.isfinite(x)))
-                stop = Reason.TOO_FAR if finite else Reason.NOT_FINITE
-                stop_value, t_stop = far, t
-                if status in (Status.COMPLETED, Status.IMPLAUSIBLE):
-                    status, reason, value, t_reason = Status.DIVERGED, stop, far, t
-                break
-            metrics[G.M_PATH] += math.sqrt(
-                (x[0] - x0_) ** 2 + (x[1] - y0_) ** 2 + (x[2] - z0_) ** 2
-            )
+        flight.advance(flight.n_ticks + 1)
     except KeyboardInterrupt:  # what was computed up to the last whole tick is kept
-        interrupted = True
-        stop, stop_value, t_stop = Reason.INTERRUPTED, t, t
-        if status == Status.COMPLETED:
-            status, reason, value, t_reason = Status.INTERRUPTED, stop, t, t
-    end = RunEnd(
-        n_rows, int(status), t, n_scans, int(reason), value, t_reason, int(stop), stop_value, t_stop
-    )
-    from quadfield.sim.simulation import RunInterrupted, result_of
+        from quadfield.sim.simulation import RunInterrupted
 
-    result = result_of(run, end)
-    if interrupted:
-        raise RunInterrupted(result)
-    return result
+        flight.interrupt()
+        raise RunInterrupted(flight.result()) from None
+    return flight.result()
+
+
+class SampledFlight:
+    """A sampled-loop run that can be flown a few ticks at a time (``advance``), its goal and
+    world changed in between (``spec`` may be replaced by one of the same record types; a new
+    world on MuJoCo needs ``rebuild_engine``). ``simulate_sampled`` flies one to its end."""
+
+    def __init__(self, scenario: Scenario, control_period_s: float, engine: str = "model"):
+        """Compile the run of ``scenario`` with the controller ticking every
+        ``control_period_s`` (s) on ``engine`` ("model" or "mujoco"); InputError for a period
+        that does not fit."""
+        run = compile_run(scenario, Plant.MUJOCO if engine == "mujoco" else Plant.MODEL)
+        sc, spec = run.scenario, run.spec
+        where = f"scenario '{sc.name}'"
+        if isinstance(control_period_s, bool) or not isinstance(control_period_s, int | float):
+            raise InputError(
+                where,
+                "control_period_s",
+                f"expected a number of seconds, got {type(control_period_s).__name__}",
+            )
+        sub = steps_ratio(control_period_s, sc.dt_s) if control_period_s > 0 else None
+        every = steps_ratio(sc.output_dt_s, control_period_s) if sub else None
+        if sub is None or every is None:
+            raise InputError(
+                where,
+                "control_period_s",
+                f"{control_period_s} s must be a whole multiple of dt_s = {sc.dt_s} s and divide "
+                f"output_dt_s = {sc.output_dt_s} s",
+            )
+        sensor = spec.sensor
+        if isinstance(sensor, LaserSensor) and sensor.params.scan_every % sub != 0:
+            raise InputError(
+                where,
+                "control_period_s",
+                f"{control_period_s} s does not divide the laser's scan period "
+                f"({sensor.params.scan_every * sc.dt_s:g} s): the scans are taken at ticks",
+            )
+        self.run, self.scenario, self.engine, self.where = run, sc, engine, where
+        self.sub, self.every = sub, every
+        self.period = sub * sc.dt_s
+        self.spec = controller_spec(spec, sc, self.period)
+        self.noise = sc.controller.velocity_noise_mps
+        # the velocity noise's own stream, so that it leaves the laser's draws as they are
+        self.noise_rng = np.random.default_rng((sc.laser.seed, VELOCITY_NOISE_STREAM))
+        self.n_ticks = spec.config.n_steps // sub
+        self.x = run.x0[: S.N_PLANT].copy()
+        self.ctrl = run.x0[S.U1 : S.ETA + 1].copy()
+        _init_metrics(run.outputs.metrics)
+        self.status, self.reason, self.value, self.t_reason = (
+            Status.COMPLETED, Reason.NONE, math.nan, math.nan,
+        )  # fmt: skip
+        self.stop, self.stop_value, self.t_stop = Reason.NONE, math.nan, math.nan
+        self.n_rows, self.n_scans, self.t, self.k = 0, 0, 0.0, 0
+        self.done = False
+        # the scanner's period in steps (0: exact sensing, nothing to sample)
+        self.scan_every = sensor.params.scan_every if isinstance(sensor, LaserSensor) else 0
+        self.rebuild_engine()
+        spec, scr, x, ctrl = self.spec, run.scratch, self.x, self.ctrl
+        rows, metrics, cfg = run.outputs.rows, run.outputs.metrics, spec.config
+        # the per-tick kernels through their entry points for this run's argument types
+        self._tick = _direct(control_tick, spec, ctrl, x, 0.0, self.period, scr)
+        forces = KERNELS[type(spec.allocation)].forces
+        self._forces = _direct(forces, spec.allocation, 0.0, 0.0, 0.0, 0.0)
+        self._finite_row = _direct(_finite_row, rows[0])
+        self._accumulate = _direct(
+            _accumulate, metrics, 0.0, self.period, x, scr.xm, scr.outs, 0.0, 0.0, spec.goal,
+            cfg, False,
+        )  # fmt: skip
+        self._plausibility = _direct(_plausibility, scr.xm, cfg)
+        self._diverged = _direct(_diverged, scr.xm, cfg)
+        self._all_finite = _direct(_all_finite, x)
+
+    def rebuild_engine(self) -> None:
+        """(Re)build the engine that steps the body from the current state and the current
+        ``spec.world`` (after a world change on MuJoCo: its scene holds the obstacles)."""
+        run = self.run._replace(spec=self.spec)
+        self._advance, scan_rays = _engine(self.engine, run, self.x, self.where)
+        if self.scan_every and scan_rays is not None:  # the engine casts the rays itself
+            self._scan = _engine_scan(run, scan_rays)
+        else:
+            self._scan = None
+
+    def interrupt(self) -> None:
+        """End the run as interrupted at the last whole tick."""
+        t = self.t
+        self.done = True
+        self.stop, self.stop_value, self.t_stop = Reason.INTERRUPTED, t, t
+        if self.status == Status.COMPLETED:
+            self.status, self.reason, self.value, self.t_reason = (
+                Status.INTERRUPTED,
+                self.stop,
+                t,
+                t,
+            )
+
+    def advance(self, k_stop: int) -> bool:
+        """Fly the ticks up to (not including) tick ``k_stop`` (the run's last is
+        ``n_ticks``); returns whether the run goes on. Ctrl-C leaves the state at the last
+        whole tick (call ``interrupt`` to end it there)."""
+        run, spec, scr = self.run, self.spec, self.run.scratch
+        x, ctrl, x_seen = self.x, self.ctrl, np.zeros(S.N_PLANT)
+        rows, metrics, cfg = run.outputs.rows, run.outputs.metrics, spec.config
+        sub, every, period, n_ticks = self.sub, self.every, self.period, self.n_ticks
+        noise, noise_rng, scan_every = self.noise, self.noise_rng, self.scan_every
+        tick, forces, finite_row = self._tick, self._forces, self._finite_row
+        accumulate, plausibility, diverged = self._accumulate, self._plausibility, self._diverged
+        all_finite, advance = self._all_finite, self._advance
+        if self._scan is not None:
+            scan = self._scan
+        else:
+            scan = partial(sample, spec.sensor, spec=spec, scr=scr, out=run.outputs, rng=run.rng)
+        xs = np.zeros(S.N_EXTENDED)
+        status, reason, value, t_reason = self.status, self.reason, self.value, self.t_reason
+        stop, stop_value, t_stop = self.stop, self.stop_value, self.t_stop
+        n_rows, n_scans, t = self.n_rows, self.n_scans, self.t
+        done = self.done
+        k = self.k
+        try:
+            while not done and k < min(k_stop, n_ticks + 1):
+                t = k * period
+                last = k == n_ticks
+                if scan_every and (k * sub) % scan_every == 0:  # a scan is due at this tick
+                    xs[: S.N_PLANT], xs[S.U1 :] = x, ctrl
+                    n_scans += scan(k * sub, xs)
+                if noise > 0.0:  # the measured velocity carries Gaussian noise
+                    x_seen[:] = x
+                    x_seen[S.VX : S.VX + 3] += noise * noise_rng.standard_normal(3)
+                    st, guard, rho, rho_s, U1, U2, U3, U4 = tick(spec, ctrl, x_seen, t, period, scr)
+                    scr.xm[S.VX : S.VX + 3] = x[S.VX : S.VX + 3]  # rows, guards: the true state
+                else:
+                    st, guard, rho, rho_s, U1, U2, U3, U4 = tick(spec, ctrl, x, t, period, scr)
+                F = forces(spec.allocation, U1, U2, U3, U4)
+                self.inputs = (U1, U2, U3, U4, *F, rho, rho_s)
+                bad_column = -1
+                if k % every == 0 and n_rows < rows.shape[0]:
+                    _record(rows[n_rows], t, scr.xm, rho, rho_s, U2, U3, U4, F, scr.report[R_UT1])
+                    bad_column = finite_row(rows[n_rows])
+                    if bad_column < 0:  # a row that is not finite is not stored
+                        n_rows += 1
+                if st != FL_OK:
+                    stop, stop_value, t_stop = Reason(st), guard, t
+                    if status == Status.COMPLETED:
+                        status, reason, value, t_reason = Status.SINGULAR, stop, stop_value, t
+                    done = True
+                    break
+                f_min = min(F)
+                accumulate(
+                    metrics, t, period, x, scr.xm, scr.outs, rho, f_min, spec.goal, cfg, last
+                )
+                if status == Status.COMPLETED:
+                    if rho <= 0.0:
+                        status, reason, value, t_reason = Status.COLLIDED, Reason.COLLISION, rho, t
+                    else:
+                        code, val = plausibility(scr.xm, cfg)
+                        if code:
+                            status, reason, value, t_reason = (
+                                Status.IMPLAUSIBLE, Reason(code), val, t,
+                            )  # fmt: skip
+                code, val = diverged(scr.xm, cfg)
+                if code or bad_column >= 0:
+                    stop, stop_value = (
+                        (Reason(code), val)
+                        if code
+                        else (Reason.NOT_FINITE_OUTPUT, float(bad_column))
+                    )
+                    t_stop = t
+                    if status in (Status.COMPLETED, Status.IMPLAUSIBLE):
+                        status, reason, value, t_reason = Status.DIVERGED, stop, stop_value, t
+                    done = True
+                    break
+                if last:
+                    done = True
+                    break
+                x0_, y0_, z0_ = x[0], x[1], x[2]
+                advance(x, U1, U2, U3, U4, sub)
+                far = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
+                if not all_finite(x) or far > cfg.divergence_m:
+                    t = (k + 1) * period
+                    finite = bool(np.all(np.isfinite(x)))
+                    stop = Reason.TOO_FAR if finite else Reason.NOT_FINITE
+                    stop_value, t_stop = far, t
+                    if status in (Status.COMPLETED, Status.IMPLAUSIBLE):
+                        status, reason, value, t_reason = Status.DIVERGED, stop, far, t
+                    done = True
+                    break
+                metrics[G.M_PATH] += math.sqrt(
+                    (x[0] - x0_) ** 2 + (x[1] - y0_) ** 2 + (x[2] - z0_) ** 2
+                )
+                k += 1
+        finally:  # what the last whole tick left, kept (Ctrl-C included)
+            self.status, self.reason, self.value, self.t_reason = status, reason, value, t_reason
+            self.stop, self.stop_value, self.t_stop = stop, stop_value, t_stop
+            self.n_rows, self.n_scans, self.t, self.k, self.done = n_rows, n_scans, t, k, done
+        return not done
+
+    def result(self) -> Result:
+        """The Result of the ticks flown so far (status as decided so far)."""
+        from quadfield.sim.simulation import result_of
+
+        end = RunEnd(
+            self.n_rows, int(self.status), self.t, self.n_scans, int(self.reason), self.value,
+            self.t_reason, int(self.stop), self.stop_value, self.t_stop,
+        )  # fmt: skip
+        return result_of(self.run._replace(spec=self.spec), end)
 
 
 def controller_spec(spec: Any, scenario: Scenario, period_s: float) -> Any:
