@@ -747,6 +747,107 @@ def _usage_line(exc: Any) -> str:
     return f"{where}: {message}{hint}"
 
 
+FOXGLOVE_DEFAULT = "127.0.0.1:8765"
+"""Where ``shell --foxglove`` serves without an address: loopback, Foxglove's usual port."""
+
+
+def _foxglove_default(args: list[str]) -> list[str]:
+    """``--foxglove`` takes an optional HOST:PORT: given bare, its default is put after it."""
+    import re
+
+    for i, arg in enumerate(args):
+        if arg == "--foxglove":
+            nxt = args[i + 1] if i + 1 < len(args) else ""
+            if not re.fullmatch(r"[\w.\-\[\]:]*:\d+|\d+", nxt):
+                return [*args[: i + 1], FOXGLOVE_DEFAULT, *args[i + 1 :]]
+    return args
+
+
+@app.command()
+def shell(
+    scenario: Annotated[
+        str, typer.Argument(help="A built-in name or a TOML file.")
+    ] = "report-sim1",
+    plant: Annotated[
+        str | None,
+        typer.Option(
+            help="model, chain or mujoco [default: the scenario's plant].",
+            metavar="model|chain|mujoco",
+            show_default=False,
+        ),
+    ] = None,
+    set_: SetOption = None,
+    speed: Annotated[
+        str, typer.Option(help="Simulated seconds per wall second (0.1-1000) or max.")
+    ] = "1",
+    duration: Annotated[
+        float, typer.Option(help="Length of the live run (s of simulated time).", min=0.01)
+    ] = 600.0,
+    foxglove: Annotated[
+        str | None,
+        typer.Option(
+            "--foxglove",
+            help=f"Serve a Foxglove live view at HOST:PORT (bare: {FOXGLOVE_DEFAULT}).",
+            metavar="[HOST:PORT]",
+        ),
+    ] = None,
+    paused: Annotated[bool, typer.Option(help="Start paused (then: resume, step N).")] = False,
+) -> None:
+    """Fly a scenario live, paced to the wall clock, and steer it from a prompt: goal,
+    obstacle add|remove|list, pause, resume, step, speed, status, record, save, help, quit."""
+    from quadfield.live.runner import LiveRun, Pacer, parse_speed
+    from quadfield.live.shell import Shell, interact
+    from quadfield.scenario.loader import load_scenario
+
+    try:
+        factor = parse_speed(speed)
+        sc = load_scenario(scenario, set_ or [])
+        live = LiveRun(sc, plant, duration)
+        pacer = Pacer(live)
+        pacer.set_speed(factor)
+        view = None
+        if foxglove is not None:
+            view = _live_view(foxglove, live)
+            pacer.viewers.append(view.publish)
+    except InputError as exc:
+        _fail(exc)
+    session = Shell(live, pacer, _say)
+    session.view = view
+    pacer.paused = paused
+    _say(
+        f"flying {sc.name} on the {live.plant.value} plant, {duration:g} s, "
+        f"tick {live.tick_s * 1e3:g} ms"
+        + (f"; Foxglove at ws://{foxglove}" if view else "")
+        + "; type help"
+    )
+    pacer.start()
+    try:
+        interact(session)
+    finally:
+        session.close()
+    _say(session.status_line())
+
+
+def _live_view(address: str, live: Any) -> Any:
+    """The Foxglove live view serving at ``address`` (HOST:PORT), its goals checked as the
+    shell's are."""
+    from quadfield.live.foxglove_view import LiveView
+
+    host, _, port_text = address.rpartition(":")
+    if not port_text.isdigit() or not 0 < int(port_text) < 65536:
+        raise InputError("--foxglove", None, f"{address!r}: give HOST:PORT, a port in 1-65535")
+
+    def on_goal(x: float, y: float, z: float, yaw: float | None) -> str | None:
+        try:
+            with live.lock:
+                live.set_goal(x, y, z, yaw)
+        except InputError as exc:
+            return exc.problem
+        return None
+
+    return LiveView(host=host or "127.0.0.1", port=int(port_text), on_goal=on_goal)
+
+
 def run_cli(argv: list[str] | None = None) -> int:
     """Run one ``quadfield`` command in this process (``argv`` without the program name;
     default ``sys.argv[1:]``) and return its exit code: 0 done, 1 an output or standard
@@ -757,7 +858,7 @@ def run_cli(argv: list[str] | None = None) -> int:
     from typer.exceptions import Abort, Exit
     from typer.main import get_command
 
-    args = list(sys.argv[1:] if argv is None else argv)
+    args = _foxglove_default(list(sys.argv[1:] if argv is None else argv))
     if sys.stdout is None:
         sys.stdout = _ClosedStream()  # type: ignore[assignment]
     code = 0
