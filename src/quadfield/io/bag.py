@@ -596,7 +596,8 @@ def check_target(path: str | os.PathLike[str], overwrite: bool, where: str = "ba
             where, None, f"'{given}' is not a regular file (a folder, a device or a FIFO)"
         )
     if os.path.lexists(target) and not overwrite:
-        raise InputError(where, None, f"'{given}' exists: give --force to replace it")
+        hint = "give --force" if where.startswith("-") else "pass overwrite=True"
+        raise InputError(where, None, f"'{given}' exists: {hint} to replace it")
     if target.suffix != ".mcap":
         raise InputError(where, None, f"'{given}': a bag is an MCAP file, name it FILE.mcap")
     if not target.parent.is_dir():
@@ -832,6 +833,8 @@ class BagWriter:
         if isinstance(every, bool) or not isinstance(every, int) or every < 1:
             raise InputError("bag", "every", f"must be a whole number >= 1, got {every!r}")
         self.target = check_target(path, overwrite)
+        self.path = self.target
+        """Where the bag appears (the target, a symbolic link resolved)."""
         self.overwrite = overwrite
         self.every = every
         self.distro = distro
@@ -843,7 +846,8 @@ class BagWriter:
         self._goal: tuple | None = None
         self._world: tuple[np.ndarray, np.ndarray] | None = None
         self._scan_t: float | None = None
-        self._last_ns = -1
+        self.failed = False
+        """Whether writing failed (the recording was discarded)."""
 
     def __enter__(self) -> BagWriter:
         """Open the bag (in its hidden folder)."""
@@ -872,13 +876,17 @@ class BagWriter:
     def _guard(self, action: Any) -> Any:
         try:
             return action()
-        except OSError as exc:
+        except OSError as exc:  # the recording is lost: nothing is left behind
+            self.abort()
+            self.failed = True
             raise BagWriteError(
                 exc.errno or 0, f"cannot write the bag '{self.target}': {exc.strerror or exc}"
             ) from None
 
     def write(self, snap: Snapshot) -> None:
         """Record one snapshot (simulated time ``snap.t_s`` in s, non-decreasing)."""
+        if self.failed:
+            raise BagWriteError(0, f"the bag '{self.target}' failed earlier and was discarded")
         if self._store is None:
             self.open()
         store = self._store
@@ -1053,3 +1061,99 @@ def write_bag(
         store.discard()
         raise
     return target
+
+
+# ---------------------------------------------------------------------------------------------
+# reading
+
+
+class TopicInfo(NamedTuple):
+    """One topic of a bag: what ``bag-info`` prints."""
+
+    topic: str
+    type: str
+    """Message type (``nav_msgs/msg/Odometry``)."""
+    messages: int
+    """Messages on the topic."""
+    first_s: float
+    """First message's log time (s; simulated time in quadfield's bags); NaN when none."""
+    last_s: float
+    """Last message's log time (s); NaN when none."""
+
+    @property
+    def frequency_hz(self) -> float:
+        """Mean rate (Hz): (count - 1) over the time from first to last; NaN for fewer than
+        two messages or none apart."""
+        span = self.last_s - self.first_s
+        return (self.messages - 1) / span if self.messages > 1 and span > 0 else math.nan
+
+
+class BagInfo(NamedTuple):
+    """A bag's summary: its topics in name order and its time span (s)."""
+
+    path: Path
+    topics: list[TopicInfo]
+    start_s: float
+    """Earliest log time (s); NaN for an empty bag."""
+    end_s: float
+    """Latest log time (s); NaN for an empty bag."""
+
+    @property
+    def message_count(self) -> int:
+        """Messages in all."""
+        return sum(t.messages for t in self.topics)
+
+    @property
+    def duration_s(self) -> float:
+        """From the first message to the last (s); 0 for an empty bag."""
+        return self.end_s - self.start_s if self.message_count else 0.0
+
+
+def bag_info(path: str | os.PathLike[str]) -> BagInfo:
+    """Read a ROS 2 bag's MCAP file (any writer's) and summarise it: every topic's type,
+    message count, first and last log time (every message is read, its data skipped). A path
+    that is not a readable MCAP file is one ``InputError`` naming it."""
+    import stat
+
+    where = f"bag '{os.fspath(path)}'"
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        raise InputError(where, None, "no such file") from None
+    except (OSError, ValueError) as exc:
+        raise InputError(where, None, f"cannot read it: {getattr(exc, 'strerror', exc)}") from None
+    if stat.S_ISDIR(mode):
+        raise InputError(where, None, "is a folder: give the bag's .mcap file")
+    if not stat.S_ISREG(mode):
+        raise InputError(where, None, "is not a regular file (a device, a FIFO or a socket)")
+    if Path(path).suffix != ".mcap":
+        raise InputError(where, None, "is not an MCAP file (FILE.mcap)")
+    from rosbags.rosbag2 import Reader
+
+    first: dict[str, int] = {}
+    last: dict[str, int] = {}
+    counts: dict[str, int] = {}
+    try:
+        with Reader(Path(path)) as reader:
+            types = {c.topic: c.msgtype for c in reader.connections}
+            for conn, stamp, _ in reader.messages():
+                topic = conn.topic
+                counts[topic] = counts.get(topic, 0) + 1
+                first[topic] = min(stamp, first.get(topic, stamp))
+                last[topic] = max(stamp, last.get(topic, stamp))
+    except Exception as exc:  # a corrupt file can fail anywhere in the reader
+        text = str(exc) or type(exc).__name__
+        raise InputError(where, None, f"not a readable MCAP bag: {text}") from None
+    topics = [
+        TopicInfo(
+            topic,
+            types[topic],
+            counts.get(topic, 0),
+            first[topic] / _NS_PER_S if topic in first else math.nan,
+            last[topic] / _NS_PER_S if topic in last else math.nan,
+        )
+        for topic in sorted(types)
+    ]
+    start = min(first.values()) / _NS_PER_S if first else math.nan
+    end = max(last.values()) / _NS_PER_S if last else math.nan
+    return BagInfo(Path(path), topics, start, end)
