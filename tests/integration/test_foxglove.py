@@ -18,22 +18,19 @@ from typing import Any
 
 import numpy as np
 import pytest
+import websockets
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-pytest.importorskip("foxglove")
-websockets = pytest.importorskip("websockets")
-descriptor_pb2 = pytest.importorskip("google.protobuf.descriptor_pb2")
-from google.protobuf import descriptor_pool, message_factory  # noqa: E402
-
-import quadfield  # noqa: E402
-from quadfield.errors import InputError  # noqa: E402
-from quadfield.live import foxglove_view as fv  # noqa: E402
-from quadfield.live.foxglove_view import LiveView, check_goal_payload, parse_address  # noqa: E402
-from quadfield.live.snapshot import ScanFrame, Snapshot  # noqa: E402
-from quadfield.model.frames import rotation_WB  # noqa: E402
-from quadfield.sensors.laser import ray_directions_B  # noqa: E402
-from quadfield.world import shapes  # noqa: E402
+import quadfield
+from quadfield.errors import InputError
+from quadfield.live import foxglove_view as fv
+from quadfield.live.foxglove_view import LiveView, check_goal_payload, parse_address
+from quadfield.live.snapshot import ScanFrame, Snapshot
+from quadfield.model.frames import rotation_WB
+from quadfield.sensors.laser import ray_directions_B
+from quadfield.world import shapes
 
 SUBPROTOCOL = "foxglove.sdk.v1"
 TOPICS = {"/pose", "/odom", "/tf", "/scan", "/scene", "/status"}
@@ -122,7 +119,10 @@ class Client:
 
     async def __aenter__(self) -> Client:
         self.ws = await websockets.connect(
-            f"ws://127.0.0.1:{self.port}", subprotocols=[SUBPROTOCOL], max_size=2**24
+            f"ws://127.0.0.1:{self.port}",
+            subprotocols=[SUBPROTOCOL],
+            max_size=2**24,
+            close_timeout=1,
         )
         assert self.ws.subprotocol == SUBPROTOCOL
         return self
@@ -262,9 +262,12 @@ def test_channels_decode_to_the_snapshots(flight: Any) -> None:
     assert schemas == {
         "/pose": "foxglove.PoseInFrame", "/odom": "foxglove.Odometry",
         "/tf": "foxglove.FrameTransforms", "/scan": "foxglove.LaserScan",
-        "/scene": "foxglove.SceneUpdate", "/status": schemas["/status"],
+        "/scene": "foxglove.SceneUpdate", "/status": "quadfield.Status",
     }  # fmt: skip
-    assert c.by_topic["/status"]["encoding"] == "json"
+    status_ch = c.by_topic["/status"]
+    assert status_ch["encoding"] == "json" and status_ch["schemaEncoding"] == "jsonschema"
+    status_schema = json.loads(status_ch["schema"])  # a JSON schema travels as text
+    assert status_schema == fv.STATUS_JSON_SCHEMA
     by_ns = {fv._ns(s.t_s): s for s in picked}
     poses = c.messages("/pose")
     assert len(poses) == len(picked)
@@ -303,6 +306,7 @@ def test_channels_decode_to_the_snapshots(flight: Any) -> None:
         assert math.isclose(m["distance_m"], float(np.linalg.norm(s.state[:3] - s.goal[:3])))
         assert m["clearance_m"] == s.rho_m and m["status"] == "completed"
         assert [m["goal"][k] for k in ("x", "y", "z", "yaw_rad")] == list(s.goal)
+        assert set(m) == set(status_schema["properties"])
     scans = c.messages("/scan")
     assert len(scans) == 1  # the same scan is sent once
     _, m = scans[0]
@@ -453,11 +457,19 @@ def test_fuzzed_goals_leave_the_server_and_the_goal_alone(flight: Any) -> None:
                 await c.pump(0.5, lambda: len(c.received) > 5)
                 return c
 
+        async def again() -> Client:  # a new client after the fuzzing one left
+            async with Client(view.port) as c:
+                await c.subscribe({"/pose"})
+                await c.pump(1.0, lambda: len(c.received) > 5)
+                return c
+
         try:
             c = asyncio.run(run())
+            c2 = asyncio.run(again())
         finally:
             stop.set()
             flyer.join()
+        assert len(c2.messages("/pose")) > 5
         assert flyer.is_alive() is False and sum(published) > 10
         assert goals.got == [(1.0, 2.0, 3.0, 0.0)]
         reasons = view.rejections

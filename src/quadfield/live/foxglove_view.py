@@ -102,6 +102,28 @@ GOAL_JSON_SCHEMA: dict[str, Any] = {
     "additionalProperties": False,
 }
 """The JSON schema of a goal message on ``/goal``."""
+_NUMBER = {"type": "number"}
+_MAYBE = {"type": ["number", "null"]}
+STATUS_JSON_SCHEMA: dict[str, Any] = {
+    "title": "quadfield.Status",
+    "description": "The live run at a publication (SI units; null for an infinite clearance).",
+    "type": "object",
+    "properties": {
+        "t_s": _NUMBER,
+        "position_m": {"type": "array", "items": _NUMBER, "minItems": 3, "maxItems": 3},
+        "goal": GOAL_JSON_SCHEMA,
+        "distance_m": _NUMBER,
+        "clearance_m": _MAYBE,
+        "clearance_est_m": _MAYBE,
+        "speed_mps": _NUMBER,
+        "status": {"type": "string"},
+        "plant": {"type": "string"},
+        "scenario": {"type": "string"},
+        "goals_accepted": {"type": "integer"},
+        "rejections": {"type": "object", "additionalProperties": {"type": "integer"}},
+    },
+}
+"""The JSON schema of a ``/status`` message."""
 MAX_GOAL_BYTES = 1024
 """Largest goal payload accepted (bytes)."""
 MAX_YAW_RAD = 2 * math.pi
@@ -178,23 +200,16 @@ def quaternion_from_matrix(R: np.ndarray) -> tuple[float, float, float, float]:
 
 
 def quaternion_z_to(axis: np.ndarray) -> tuple[float, float, float, float]:
-    """Unit quaternion (x, y, z, w) of the shortest rotation taking +z onto the unit ``axis``."""
-    ax, ay, az = (float(c) for c in axis)
-    w = 1.0 + az
-    if w < 1e-12:  # axis = -z: half a turn about x
-        return (1.0, 0.0, 0.0, 0.0)
-    x, y = -ay, ax  # z x axis
-    n = math.sqrt(x * x + y * y + w * w)
-    return (x / n, y / n, 0.0, w / n)
-
-
-def rotate(q: tuple[float, float, float, float], v: np.ndarray) -> np.ndarray:
-    """The vector ``v`` (3,) rotated by the unit quaternion ``q`` (x, y, z, w)."""
-    x, y, z, w = q
-    u = np.array([x, y, z])
-    vv = np.asarray(v, dtype=float)
-    t = 2.0 * np.cross(u, vv)
-    return np.asarray(vv + w * t + np.cross(u, t))
+    """Unit quaternion (x, y, z, w) of a rotation taking +z onto the unit ``axis`` (its turn
+    about the axis unspecified: for shapes symmetric about it). Built from an orthonormal frame
+    around the axis, so it is exact to rounding for every axis, -z and its neighbours too."""
+    a = np.asarray(axis, dtype=float)
+    a = a / np.linalg.norm(a)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(helper, a)
+    u /= np.linalg.norm(u)
+    v = np.cross(a, u)
+    return quaternion_from_matrix(np.column_stack([u, v, a]))
 
 
 def _rotation_WB(phi: float, theta: float, psi: float) -> np.ndarray:
@@ -324,7 +339,7 @@ class LiveView:
         self._scan_channel: Any = None  # made at the first scan: LaserScan or PointCloud
         self._scan_ring = True
         self._scene = fch.SceneUpdateChannel("/scene", context=ctx)
-        self._status = foxglove.Channel("/status", message_encoding="json", context=ctx)
+        self._status = foxglove.Channel("/status", schema=STATUS_JSON_SCHEMA, context=ctx)
         self._closed = False
         self._worker = threading.Thread(target=self._work, name="quadfield-live-goals", daemon=True)
         self._worker.start()
