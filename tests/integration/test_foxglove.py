@@ -637,6 +637,36 @@ def test_disconnects_do_not_stop_publishing(flight: Any) -> None:
         assert view.published == 6
 
 
+def test_layout_opens_the_right_panels() -> None:
+    """The shipped layout: every panel placed and configured, reading only the view's topics
+    and the status' fields, its goal preset a goal the view accepts."""
+    from pathlib import Path
+
+    layout = json.loads((Path(__file__).parents[2] / "docs/foxglove/quadfield.json").read_text())
+    configs = layout["configById"]
+
+    def placed(node: Any) -> list[str]:
+        return [node] if isinstance(node, str) else placed(node["first"]) + placed(node["second"])
+
+    panels = placed(layout["layout"])
+    assert sorted(panels) == sorted(configs)
+    assert {p.split("!")[0] for p in panels} == {"3D", "Plot", "RawMessages", "Publish"}
+    three_d = next(c for k, c in configs.items() if k.startswith("3D!"))
+    assert {"/scene", "/pose", "/scan"} <= set(three_d["topics"]) <= TOPICS
+    assert three_d["followTf"] == "base_link"
+    fields = set(fv.STATUS_JSON_SCHEMA["properties"])
+    plotted = [p["value"] for k, c in configs.items() if k.startswith("Plot!") for p in c["paths"]]
+    assert any("clearance_m" in v for v in plotted) and any("position_m" in v for v in plotted)
+    for value in plotted:
+        topic, path = value.split(".", 1)
+        assert topic == "/status" and path.split("[")[0].split(".")[0] in fields
+    raw = next(c for k, c in configs.items() if k.startswith("RawMessages!"))
+    assert raw["topicPath"] == "/status"
+    publish = next(c for k, c in configs.items() if k.startswith("Publish!"))
+    assert publish["topicName"] == fv.GOAL_TOPIC and publish["datatype"] == "quadfield.Goal"
+    assert check_goal_payload(publish["value"].encode()) == (7.0, 7.0, 7.0, 0.0)
+
+
 # -- pure parts ------------------------------------------------------------------------------
 
 
