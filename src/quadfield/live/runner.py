@@ -354,6 +354,16 @@ class LiveRun:
             out.append(self._snapshot(row, scan))
         return out
 
+    @property
+    def rows_seen(self) -> int:
+        """Rows handed out as snapshots (or skipped) so far."""
+        return self._rows_seen
+
+    def skip_snapshots(self) -> None:
+        """Mark every row stored so far as handed out (no snapshot built for them)."""
+        self._rows_seen = self.n_rows
+        self._scans_seen = self._n_scans()
+
     def snapshot(self) -> Snapshot | None:
         """The latest stored row as a ``Snapshot`` (None before the first)."""
         n = self.n_rows
@@ -441,6 +451,8 @@ class Pacer:
     _stop: threading.Event = field(default_factory=threading.Event)
     _wake: threading.Event = field(default_factory=threading.Event)
     _anchor: tuple[float, float] = (0.0, 0.0)
+    _chunk: int = 64
+    """Ticks per call when flying as fast as possible (adapted to about 1-4 ms a call)."""
     _last_view: float = -math.inf
 
     def set_speed(self, speed: float) -> None:
@@ -491,17 +503,29 @@ class Pacer:
             self._deliver(force_view=True)
 
     def _deliver(self, force_view: bool = False) -> None:
-        """Hand the new rows to the recorders and the latest to the viewers."""
-        snaps = self.live.snapshots()
-        for listener in list(self.recorders):
-            for snap in snaps:
-                if not self._call(self.recorders, listener, snap):
-                    break
+        """Hand the new rows to the recorders and the latest to the viewers (a snapshot is
+        built only for whoever takes it)."""
+        live = self.live
+        if self.recorders:
+            snaps = live.snapshots()
+            for listener in list(self.recorders):
+                for snap in snaps:
+                    if not self._call(self.recorders, listener, snap):
+                        break
+            latest = snaps[-1] if snaps else None
+        else:
+            fresh = live.n_rows > live.rows_seen
+            live.skip_snapshots()
+            latest = live.snapshot() if fresh and self.viewers else None
         now = time.monotonic()
-        if snaps and self.viewers and (force_view or now - self._last_view >= 1.0 / self.view_hz):
+        if (
+            latest is not None
+            and self.viewers
+            and (force_view or now - self._last_view >= 1.0 / self.view_hz)
+        ):
             self._last_view = now
             for listener in list(self.viewers):
-                self._call(self.viewers, listener, snaps[-1])
+                self._call(self.viewers, listener, latest)
 
     def _call(self, group: list, listener: Callable, snap: Snapshot) -> bool:
         try:
@@ -533,8 +557,15 @@ class Pacer:
         live = self.live
         if self.speed == math.inf:  # as fast as possible: a slice's worth of work
             deadline = began + self.slice_s
-            while time.monotonic() < deadline and live.step(max(1, int(0.005 / live.tick_s))):
-                pass
+            while True:
+                t0 = time.monotonic()
+                if t0 >= deadline or not live.step(self._chunk):
+                    break
+                spent = time.monotonic() - t0  # chunks of about 1-4 ms: little call overhead
+                if spent < 0.001:
+                    self._chunk = min(self._chunk * 2, 1 << 20)
+                elif spent > 0.004:
+                    self._chunk = max(self._chunk // 2, 1)
             self.stats.slices += 1
             return
         wall0, sim0 = self._anchor
