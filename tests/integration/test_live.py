@@ -112,8 +112,10 @@ def test_mujoco_sees_an_obstacle_added_in_flight():
 
 def test_speed_words_and_obstacle_words_are_checked():
     assert parse_speed("max") == math.inf and parse_speed(" 2.5 ") == 2.5
-    with pytest.raises(InputError):
-        parse_speed("fast")
+    for bad in ("fast", "1e999", "-inf", "x" * 10_000):
+        with pytest.raises(InputError) as caught:
+            parse_speed(bad)
+        assert len(caught.value.message) < 300
     for words in (["cube", "1"], ["sphere", "1", "2"], ["sphere", "a", "b", "c", "d"], []):
         with pytest.raises(InputError):
             obstacle_from_words(words)
@@ -202,6 +204,7 @@ def test_the_shell_from_a_pipe(tmp_path):
             "obstacle add sphere 1",
             "obstacle list",
             "step x",
+            "x" * 50_000,
             "speed 0.01",
             "status",
             f"save {out}",
@@ -222,6 +225,7 @@ def test_the_shell_from_a_pipe(tmp_path):
     assert "error: step: give a whole number of ticks" in text
     assert "outside [0.1, 1000]" in text
     assert "Traceback" not in proc.stderr + text
+    assert max(len(line) for line in text.splitlines()) < 400  # a huge command is not echoed
     saved = quadfield.read_csv(out / "trajectory.csv")
     assert len(saved["t"]) > 10 and (out / "goals.json").is_file() and (out / "xy.png").is_file()
     again = quadfield.load_scenario(str(out / "scenario.toml"))

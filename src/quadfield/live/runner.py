@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from pydantic import TypeAdapter, ValidationError
 
-from quadfield.errors import InputError
+from quadfield.errors import InputError, brief
 from quadfield.live.snapshot import ScanFrame, Snapshot
 from quadfield.model import state as S
 from quadfield.scenario.checks import control_period
@@ -589,9 +589,12 @@ def parse_speed(text: str) -> float:
     if word in ("max", "inf", "fastest"):
         return math.inf
     try:
-        return float(word)
+        value = float(word)
     except ValueError:
-        raise InputError("speed", None, f"{text!r} is not a number or 'max'") from None
+        raise InputError("speed", None, f"{brief(text)} is not a number or 'max'") from None
+    if math.isinf(value):  # only the words mean as fast as possible
+        raise InputError("speed", None, f"{brief(text)} is not a finite number; say 'max'")
+    return value
 
 
 def obstacle_from_words(words: Sequence[str]) -> dict:

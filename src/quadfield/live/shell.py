@@ -18,7 +18,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from quadfield.errors import InputError
+from quadfield.errors import InputError, brief
 from quadfield.live.runner import LiveRun, Pacer, obstacle_from_words, parse_speed
 
 COMMANDS = {
@@ -63,7 +63,7 @@ class Shell:
             return False
         handler = getattr(self, f"_do_{name}", None)
         if handler is None:
-            self.say(f"error: unknown command {name!r}; type help")
+            self.say(f"error: unknown command {brief(name)}; type help")
             return True
         try:
             handler(args)
