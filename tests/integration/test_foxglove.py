@@ -219,11 +219,13 @@ class Goals:
         self.got: list[tuple] = []
         self.delay_s = delay_s
 
-    def __call__(self, x: float, y: float, z: float, yaw: float) -> str | None:
+    def __call__(self, x: float, y: float, z: float, yaw: float | None) -> str | None:
         if self.delay_s:
             time.sleep(self.delay_s)
         if z < 0:
             return "goal below the floor"
+        if z > 100:
+            raise InputError("live run", "goal", "lies outside the world's bounds")
         self.got.append((x, y, z, yaw))
         return None
 
@@ -376,11 +378,12 @@ def test_goal_from_a_client_reaches_on_goal() -> None:
                 await c.publish(b'{"x": 1.5, "y": -2, "z": 3.25, "yaw_rad": 0.5}')
                 await c.publish(b'{"x": 4, "y": 5, "z": 6}')
                 await c.publish(b'{"x": 4, "y": 5, "z": -1}')
-                assert await asyncio.to_thread(wait_for, lambda: view.rejected == 1)
+                await c.publish(b'{"x": 4, "y": 5, "z": 101}')
+                assert await asyncio.to_thread(wait_for, lambda: view.rejected == 2)
 
         asyncio.run(run())
-        assert goals.got == [(1.5, -2.0, 3.25, 0.5), (4.0, 5.0, 6.0, 0.0)]
-        assert view.accepted == 2 and view.rejections == {"refused": 1}
+        assert goals.got == [(1.5, -2.0, 3.25, 0.5), (4.0, 5.0, 6.0, None)]
+        assert view.accepted == 2 and view.rejections == {"refused": 2}
 
 
 def malformed(rng: random.Random, i: int) -> bytes:
@@ -471,7 +474,7 @@ def test_fuzzed_goals_leave_the_server_and_the_goal_alone(flight: Any) -> None:
             flyer.join()
         assert len(c2.messages("/pose")) > 5
         assert flyer.is_alive() is False and sum(published) > 10
-        assert goals.got == [(1.0, 2.0, 3.0, 0.0)]
+        assert goals.got == [(1.0, 2.0, 3.0, None)]
         reasons = view.rejections
         assert sum(reasons.values()) == n
         for reason in ("not finite", "not a number", "out of range", "unknown key",
@@ -676,11 +679,11 @@ def test_layout_opens_the_right_panels() -> None:
 )  # fmt: skip
 @settings(max_examples=200, deadline=None)
 def test_valid_goal_payloads_round_trip(x: float, y: float, z: float, yaw: float | None) -> None:
-    """Every goal inside the limits is read back exactly (yaw 0 when left out)."""
+    """Every goal inside the limits is read back exactly (yaw None when left out)."""
     obj: dict[str, float] = {"x": x, "y": y, "z": z}
     if yaw is not None:
         obj["yaw_rad"] = yaw
-    assert check_goal_payload(json.dumps(obj).encode()) == (x, y, z, yaw or 0.0)
+    assert check_goal_payload(json.dumps(obj).encode()) == (x, y, z, yaw)
 
 
 @given(st.dictionaries(st.text(max_size=8), st.floats(allow_nan=True) | st.integers() | st.text()))

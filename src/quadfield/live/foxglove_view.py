@@ -23,9 +23,10 @@ extend the path (a few microseconds). The obstacles are sent when the world chan
 client subscribes to ``/scene``; nothing is encoded while no client is connected.
 
 Goals come on a client channel ``/goal`` (JSON encoding, schema ``GOAL_JSON_SCHEMA``:
-``{"x": m, "y": m, "z": m, "yaw_rad": rad}``, ``yaw_rad`` optional). The server's thread only
-queues a payload (bounded, ``GOAL_QUEUE``); a worker thread checks it and hands a valid goal to
-``on_goal(x, y, z, yaw_rad)``, which returns None or the reason it refuses. Every rejected
+``{"x": m, "y": m, "z": m, "yaw_rad": rad}``, ``yaw_rad`` optional: without it the goal keeps
+its yaw). The server's thread only queues a payload (bounded, ``GOAL_QUEUE``); a worker thread
+checks it and hands a valid goal to ``on_goal(x, y, z, yaw_rad)``, which returns None or the
+reason it refuses; so goals are taken while the run is paused too. Every rejected
 message (not JSON, wrong schema, NaN or inf, out of range, oversize, queue full, refused) is
 counted by reason (``rejections``) and logged on the ``quadfield.live`` logger (the first
 ``LOG_FIRST`` of each reason, then every ``LOG_EVERY``-th). Nothing a client sends reaches the
@@ -96,7 +97,7 @@ GOAL_JSON_SCHEMA: dict[str, Any] = {
         "x": {"type": "number", "description": "x (m)"},
         "y": {"type": "number", "description": "y (m)"},
         "z": {"type": "number", "description": "z (m), up"},
-        "yaw_rad": {"type": "number", "description": "yaw psi (rad), optional (default 0)"},
+        "yaw_rad": {"type": "number", "description": "yaw psi (rad), optional: kept if left out"},
     },
     "required": ["x", "y", "z"],
     "additionalProperties": False,
@@ -147,8 +148,10 @@ _GOAL_RGBA = (0.1, 0.8, 0.2, 0.9)
 _PATH_RGBA = (0.2, 0.5, 1.0, 1.0)
 _GOAL_KEYS = frozenset(("x", "y", "z", "yaw_rad"))
 
-GoalHandler = Callable[[float, float, float, float], "str | None"]
-"""``on_goal(x, y, z, yaw_rad)`` (m, rad): None when accepted, else the reason refused."""
+GoalHandler = Callable[[float, float, float, "float | None"], object]
+"""``on_goal(x, y, z, yaw_rad)`` (m, rad; yaw None when the message gave none: keep the
+current one): a string is the reason it refuses, anything else accepts; an exception refuses
+with its message."""
 
 
 def parse_address(text: str, where: str = "--foxglove") -> tuple[str, int]:
@@ -226,9 +229,9 @@ def _rotation_WB(phi: float, theta: float, psi: float) -> np.ndarray:
     )
 
 
-def check_goal_payload(data: bytes) -> tuple[float, float, float, float]:
-    """The goal ``(x, y, z, yaw_rad)`` (m, rad) in a ``/goal`` payload (UTF-8 JSON,
-    ``GOAL_JSON_SCHEMA``). Raises ``ValueError`` with a short reason: oversize, not UTF-8, not
+def check_goal_payload(data: bytes) -> tuple[float, float, float, float | None]:
+    """The goal ``(x, y, z, yaw_rad)`` (m, rad; yaw None when the message has none) in a
+    ``/goal`` payload (UTF-8 JSON, ``GOAL_JSON_SCHEMA``). Raises ``ValueError`` with a short reason: oversize, not UTF-8, not
     JSON, not an object, a missing or extra key, a value that is not a number (booleans are
     not), not finite, or beyond ``WORLD_LIMIT_M`` (m) / ``MAX_YAW_RAD`` (rad)."""
     if len(data) > MAX_GOAL_BYTES:
@@ -246,11 +249,11 @@ def check_goal_payload(data: bytes) -> tuple[float, float, float, float]:
     extra = set(obj) - _GOAL_KEYS
     if extra:
         raise ValueError(f"unknown key {sorted(extra)[0][:40]!r}")
-    values = []
+    values: list[float | None] = []
     for key in ("x", "y", "z", "yaw_rad"):
         if key not in obj:
             if key == "yaw_rad":
-                values.append(0.0)
+                values.append(None)
                 continue
             raise ValueError(f"missing key {key!r}")
         v = obj[key]
@@ -262,16 +265,19 @@ def check_goal_payload(data: bytes) -> tuple[float, float, float, float]:
         if not -limit <= v <= limit:
             raise ValueError(f"{key} is out of range (|{key}| > {limit:g})")
         values.append(float(v))
-    return values[0], values[1], values[2], values[3]
+    x, y, z, yaw = values
+    assert x is not None and y is not None and z is not None
+    return x, y, z, yaw
 
 
 class LiveView:
     """A Foxglove WebSocket server showing a live run (see the module's text) and taking goals.
 
     ``host``/``port``: where it listens (loopback and 8765 by default; port 0 picks a free
-    one, read it back from ``port``). ``on_goal(x, y, z, yaw_rad)`` (m, rad) is called on the
-    view's worker thread for each valid goal a client publishes on ``/goal``; it returns None
-    or the reason it refuses. ``max_rate_hz``: most publications per second of wall time.
+    one, read it back from ``port``). ``on_goal(x, y, z, yaw_rad)`` (m, rad; yaw None when
+    the message gives none) is called on the view's worker thread for each valid goal a client
+    publishes on ``/goal`` (so it must take the run's lock); it returns None when it accepts,
+    the reason (a string) when it refuses; an exception it raises counts as a refusal. ``max_rate_hz``: most publications per second of wall time.
     ``path_step_m``: spacing of the path's points (m). ``max_path_chunks``: path line strips
     kept (``PATH_CHUNK`` points each). ``influence``: draw the influence region.
     A port already in use raises ``InputError``. Use as a context manager or call ``close``.
@@ -447,15 +453,15 @@ class LiveView:
                 self._reject("no goal handler")
                 continue
             try:
-                refused = self._on_goal(*goal)
+                answer = self._on_goal(*goal)
             except Exception as err:  # the run's checks failed: say why, fly on
-                refused = _first_line(err)
-            if refused:
-                self._reject("refused", str(refused))
+                answer = _first_line(err) or type(err).__name__
+            if isinstance(answer, str):
+                self._reject("refused", answer)
             else:
                 with self._lock:
                     self._accepted += 1
-                log.info("goal from a client: %.3f %.3f %.3f m, yaw %.3f rad", *goal)
+                log.info("goal from a client: %.3f %.3f %.3f m, yaw %s rad", *goal[:3], goal[3])
 
     # -- publishing ---------------------------------------------------------------------------
 
