@@ -97,8 +97,8 @@ DISPLAY_LENGTH_M = 100.0
 HALFSPACE_THICKNESS_M = 0.05
 """Thickness (m) of the slab that draws a half-space (its top face on the plane)."""
 DISTROS = ("jazzy", "humble")
-"""The ROS 2 distributions whose message definitions a bag can use (they differ in
-``visualization_msgs/msg/Marker``)."""
+"""The ROS 2 distributions whose message definitions (and type hashes) a bag can carry; the
+messages quadfield writes have the same layout in both."""
 TOPICS = {
     "/odom": "nav_msgs/msg/Odometry",
     "/tf": "tf2_msgs/msg/TFMessage",
@@ -444,9 +444,9 @@ def obstacle_markers(kinds: np.ndarray, data: np.ndarray) -> list[Marker]:
     return markers
 
 
-def encode_marker_array(ns: int, markers: Sequence[Marker], distro: str) -> _Cdr:
+def encode_marker_array(ns: int, markers: Sequence[Marker]) -> _Cdr:
     """visualization_msgs/msg/MarkerArray: a DELETEALL marker, then ``markers`` (ADD), in
-    the ``world`` frame, namespace ``obstacles``, for ``distro``'s Marker definition."""
+    the ``world`` frame, namespace ``obstacles`` (the Marker of Humble and Jazzy alike)."""
     c = _Cdr()
     c.u32(len(markers) + 1)
     clear = Marker(0, _CUBE, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0), (1.0, 1.0, 1.0), (0, 0, 0, 0))
@@ -464,17 +464,15 @@ def encode_marker_array(ns: int, markers: Sequence[Marker], distro: str) -> _Cdr
         c.u8(0)  # frame_locked
         c.u32(0)  # points
         c.u32(0)  # colors
-        if distro == "jazzy":
-            c.string("")  # texture_resource
-            c.header(0, "")  # texture: sensor_msgs/CompressedImage
-            c.string("")
-            c.u32(0)
-            c.u32(0)  # uv_coordinates
+        c.string("")  # texture_resource
+        c.header(0, "")  # texture: sensor_msgs/CompressedImage
+        c.string("")
+        c.u32(0)
+        c.u32(0)  # uv_coordinates
         c.string("")  # text
         c.string("")  # mesh_resource
-        if distro == "jazzy":
-            c.string("")  # mesh_file
-            c.u32(0)
+        c.string("")  # mesh_file
+        c.u32(0)
         c.u8(0)  # mesh_use_embedded_materials
     return c
 
@@ -915,7 +913,7 @@ class BagWriter:
             or not np.array_equal(world[1], snap.data)
         ):
             markers = obstacle_markers(snap.kinds, snap.data)
-            store.write("/obstacles", ns, encode_marker_array(ns, markers, self.distro).bytes())
+            store.write("/obstacles", ns, encode_marker_array(ns, markers).bytes())
             self._world = (np.array(snap.kinds, copy=True), np.array(snap.data, copy=True))
         scan = snap.scan
         if scan is not None and scan.t_s != self._scan_t:
@@ -1010,18 +1008,20 @@ def write_bag(
     overwrite: bool = False,
     every: int = 1,
     distro: str = "jazzy",
+    where: str = "bag",
 ) -> Path:
     """Write a finished run (``sim.result.Result``) as a ROS 2 bag (MCAP) at ``path``: the
     topics of ``BagWriter``, the per-tick ones for every ``every``-th output row, the goal and
     obstacles once at t = 0, its kept scans at their times. All or nothing: an interruption
-    (Ctrl-C) or error leaves no file. Returns the path; ``InputError`` for a bad target."""
+    (Ctrl-C) or error leaves no file. Returns the path; ``InputError`` (naming ``where``,
+    the option that gave the path) for a bad target."""
     from quadfield.sim.signals import COL_F, COL_RHO, COL_STATE, COL_T, COL_U2
 
     if distro not in DISTROS:
         raise InputError("bag", "distro", f"'{distro}' is none of {', '.join(DISTROS)}")
     if isinstance(every, bool) or not isinstance(every, int) or every < 1:
         raise InputError("bag", "every", f"must be a whole number >= 1, got {every!r}")
-    target = check_target(path, overwrite)
+    target = check_target(path, overwrite, where)
     rows = np.asarray(result.rows, dtype=float)[::every]
     if rows.shape[0] and not (rows[0, COL_T] >= 0 and rows[-1, COL_T] <= _MAX_STAMP_S):
         raise InputError("bag", "t", "times outside 0 .. 2^31 s")
@@ -1030,7 +1030,7 @@ def write_bag(
     if result.world is not None:
         kinds, data = result.world
     else:
-        from quadfield.sim.compile import obstacle_arrays
+        from quadfield.scenario.checks import obstacle_arrays
 
         kinds, data = obstacle_arrays(sc)
     inputs = np.concatenate(
@@ -1052,7 +1052,7 @@ def write_bag(
         store.write("/tf_static", t0, encode_tf(t0, [(BODY_FRAME, LASER_FRAME, identity)]).bytes())
         store.write("/goal", t0, encode_pose_stamped(t0, WORLD_FRAME, goal_pose(goal)).bytes())
         markers = obstacle_markers(kinds, data)
-        store.write("/obstacles", t0, encode_marker_array(t0, markers, distro).bytes())
+        store.write("/obstacles", t0, encode_marker_array(t0, markers).bytes())
         scans = list(result_scans(result))
         scan_ns = [int(stamp_ns(scan.t_s)) for scan in scans]
         store.write_ticks(ns, messages, scan_ns, lambda k: write_scan(store, scans[k], rate))
