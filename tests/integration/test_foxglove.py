@@ -386,6 +386,72 @@ def test_goal_from_a_client_reaches_on_goal() -> None:
         assert view.accepted == 2 and view.rejections == {"refused": 2}
 
 
+def test_a_client_goal_turns_the_live_run() -> None:
+    """A live run (report Sim 1 at 10x) watched by a client: the client publishes a goal behind
+    the vehicle mid-flight, the run takes it (one inside the obstacle is refused), and the
+    poses the client receives turn toward it and close more than half the distance."""
+    from quadfield.live.runner import LiveRun, Pacer
+
+    sc = quadfield.load_scenario("report-sim1")
+    live = LiveRun(sc, "model", 25.0)
+    pacer = Pacer(live)
+    pacer.set_speed(10.0)
+    new_goal = (-3.0, -2.0, 6.0, 0.0)
+
+    def on_goal(x: float, y: float, z: float, yaw: float | None) -> str | None:
+        try:
+            with live.lock:
+                live.set_goal(x, y, z, yaw)
+        except InputError as exc:
+            return exc.problem
+        return None
+
+    with LiveView(port=0, on_goal=on_goal) as view:
+        pacer.viewers.append(view.publish)
+
+        async def run() -> Client:
+            async with Client(view.port) as c:
+                await c.subscribe({"/pose", "/status", "/scene"})
+                pacer.start()
+                await c.pump(0.4)  # about 4 s of flight toward (7, 7, 7)
+                await c.advertise_goal()
+                await c.publish(b'{"x": 3, "y": 5, "z": 7}')  # inside the cylinder: refused
+                await c.publish(
+                    json.dumps(
+                        dict(zip(("x", "y", "z", "yaw_rad"), new_goal, strict=True))
+                    ).encode()
+                )
+                await c.pump(30.0, lambda: live.done)
+                await asyncio.sleep(0.2)
+                await c.pump(0.3)
+                return c
+
+        try:
+            c = asyncio.run(run())
+        finally:
+            pacer.stop()
+        assert view.accepted == 1 and view.rejections == {"refused": 1}
+    assert [g.goal for g in live.goals] == [(*sc.goal.position_m, sc.goal.yaw_rad), new_goal]
+    switched = live.goals[1].set_at_s
+    assert 1.0 < switched < 12.0
+    poses = [(t / 1e9, np.array([m.pose.position.x, m.pose.position.y, m.pose.position.z]))
+             for t, m in c.messages("/pose")]  # fmt: skip
+    before = [p for t, p in poses if t <= switched]
+    after = [p for t, p in poses if t > switched + 2.0]
+    target = np.array(new_goal[:3])
+    assert before and after
+    assert np.linalg.norm(after[-1] - target) < 0.5 * np.linalg.norm(before[-1] - target)
+    moved = [p for t, p in poses if switched + 1.0 < t < switched + 4.0]
+    step = moved[-1] - moved[0]
+    toward = target - moved[0]
+    assert step @ toward > 0.7 * np.linalg.norm(step) * np.linalg.norm(toward)  # heading to it
+    goal_shown = [e for _, u in c.messages("/scene") for e in u.entities if e.id == "goal"]
+    last = goal_shown[-1].spheres[0].pose.position
+    assert (last.x, last.y, last.z) == new_goal[:3]
+    status = c.messages("/status")[-1][1]
+    assert status["goal"]["x"] == new_goal[0] and status["goals_accepted"] == 1
+
+
 def malformed(rng: random.Random, i: int) -> bytes:
     """The ``i``-th malformed goal payload (cycling through the kinds of wrong)."""
     good = {"x": rng.uniform(-5, 5), "y": rng.uniform(-5, 5), "z": rng.uniform(0, 5)}
