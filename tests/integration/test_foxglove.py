@@ -375,6 +375,7 @@ def test_goal_from_a_client_reaches_on_goal() -> None:
             async with Client(view.port) as c:
                 await c.pump(0.2)
                 await c.advertise_goal()
+                assert await asyncio.to_thread(wait_for, lambda: view.clients == 1)
                 await c.publish(b'{"x": 1.5, "y": -2, "z": 3.25, "yaw_rad": 0.5}')
                 await c.publish(b'{"x": 4, "y": 5, "z": 6}')
                 await c.publish(b'{"x": 4, "y": 5, "z": -1}')
@@ -382,6 +383,7 @@ def test_goal_from_a_client_reaches_on_goal() -> None:
                 assert await asyncio.to_thread(wait_for, lambda: view.rejected == 2)
 
         asyncio.run(run())
+        assert wait_for(lambda: view.clients == 0)  # its goal channel went with it
         assert goals.got == [(1.5, -2.0, 3.25, 0.5), (4.0, 5.0, 6.0, None)]
         assert view.accepted == 2 and view.rejections == {"refused": 2}
 
@@ -704,6 +706,7 @@ def test_disconnects_do_not_stop_publishing(flight: Any) -> None:
 
         asyncio.run(churn())
         assert view.published == 6
+        assert wait_for(lambda: view.clients == 0)  # the dropped ones are forgotten
 
 
 def test_layout_opens_the_right_panels() -> None:

@@ -312,7 +312,7 @@ class LiveView:
         self._published = 0
         self._queue: queue.Queue[bytes | None] = queue.Queue(maxsize=GOAL_QUEUE)
         self._goal_channels: set[tuple[int, int]] = set()  # (client id, client channel id)
-        self._clients: set[int] = set()
+        self._subs: dict[int, set[int]] = {}  # client id -> channels it subscribes to
         self._resync = True  # send the whole scene on the next publication
         self._world_key: bytes | None = None
         self._goal_key: tuple | None = None
@@ -382,9 +382,10 @@ class LiveView:
 
     @property
     def clients(self) -> int:
-        """Clients connected now (those that subscribed to a channel or advertised one)."""
+        """Clients connected now that subscribe to a channel or publish goals."""
         with self._lock:
-            return len(self._clients)
+            goal_clients = {c for c, _ in self._goal_channels}
+            return len({c for c, subs in self._subs.items() if subs} | goal_clients)
 
     def __enter__(self) -> LiveView:
         return self
@@ -719,20 +720,25 @@ class _Listener:
         """A client subscribed: a new /scene subscriber gets the whole scene."""
         v = self._view
         with v._lock:
-            v._clients.add(int(client.id))
+            v._subs.setdefault(int(client.id), set()).add(int(channel.id))
         if channel.topic == "/scene":
             v._resync = True
         log.info("client %d subscribed to %s", client.id, channel.topic)
 
     def on_unsubscribe(self, client: Any, channel: Any) -> None:
         """A client unsubscribed (or left)."""
+        v = self._view
+        with v._lock:
+            subs = v._subs.get(int(client.id))
+            if subs is not None:
+                subs.discard(int(channel.id))
+                if not subs:
+                    del v._subs[int(client.id)]
         log.debug("client %d unsubscribed from %s", client.id, channel.topic)
 
     def on_client_advertise(self, client: Any, channel: Any) -> None:
         """A client advertised a channel: only ``/goal`` in JSON is taken."""
         v = self._view
-        with v._lock:
-            v._clients.add(int(client.id))
         if channel.topic != GOAL_TOPIC:
             v._reject("unknown topic", f"client {client.id} advertised {channel.topic[:80]!r}")
             return
