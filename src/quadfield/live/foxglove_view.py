@@ -1,8 +1,8 @@
 """A Foxglove live view of a flight: a WebSocket server that shows the run and takes goals.
 
 ``LiveView`` starts a Foxglove WebSocket server (``foxglove-sdk``; loopback unless told
-otherwise) and publishes each ``Snapshot`` it is handed (design §1 frames: world z up, body
-``base_link``, the laser ``laser`` at the centre of mass):
+otherwise) and publishes each ``Snapshot`` a live run hands it (design §16; frames as in design
+§1.1: ``world`` z up, the body ``base_link``, the laser ``laser`` at the centre of mass):
 
 - ``/pose`` (``foxglove.PoseInFrame``, frame ``world``) and ``/odom`` (``foxglove.Odometry``:
   pose in ``world``, linear velocity (m/s) and body rates (rad/s) in ``base_link``);
