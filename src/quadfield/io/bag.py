@@ -842,7 +842,7 @@ class BagWriter:
         self._store: _Store | None = None
         self._layouts = _fixed_messages()
         self._goal: tuple | None = None
-        self._world: tuple[np.ndarray, np.ndarray] | None = None
+        self._world: tuple[bytes, bytes] | None = None
         self._scan_t: float | None = None
         self.failed = False
         """Whether writing failed (the recording was discarded)."""
@@ -906,31 +906,57 @@ class BagWriter:
         if goal != self._goal:
             store.write("/goal", ns, encode_pose_stamped(ns, WORLD_FRAME, goal_pose(goal)).bytes())
             self._goal = goal
-        world = self._world
-        if (
-            world is None
-            or not np.array_equal(world[0], snap.kinds)
-            or not np.array_equal(world[1], snap.data)
-        ):
+        world = (np.asarray(snap.kinds).tobytes(), np.asarray(snap.data).tobytes())
+        if world != self._world:
             markers = obstacle_markers(snap.kinds, snap.data)
             store.write("/obstacles", ns, encode_marker_array(ns, markers).bytes())
-            self._world = (np.array(snap.kinds, copy=True), np.array(snap.data, copy=True))
+            self._world = world
         scan = snap.scan
         if scan is not None and scan.t_s != self._scan_t:
             self._scan_t = scan.t_s
             write_scan(store, scan, self.scan_rate_hz)
         if self.count % self.every == 0:
-            state = np.asarray(snap.state, dtype=float).reshape(1, -1)
-            messages = tick_messages(
-                np.array([snap.t_s]),
-                state,
-                np.asarray(snap.inputs, dtype=float).reshape(1, 4),
-                np.asarray(snap.forces_N, dtype=float).reshape(1, 4),
-                np.array([snap.rho_m]),
-                self._layouts,
-            )
-            for topic, data in messages.items():
-                store.write(topic, ns, data[0].tobytes())
+            for topic, data in self._tick(snap, ns):
+                store.write(topic, ns, data)
+
+    def _tick(self, snap: Snapshot, ns: int) -> list[tuple[str, bytes]]:
+        """One snapshot's per-tick messages (the bytes ``tick_messages`` gives, in scalar
+        arithmetic: a live recording pays microseconds per tick, not numpy's overheads)."""
+        x, y, z, phi, theta, psi, vx, vy, vz, p, q, r = (float(v) for v in snap.state[:12])
+        hf, ht, hp = phi * 0.5, theta * 0.5, psi * 0.5
+        cf, sf, ct, st = math.cos(hf), math.sin(hf), math.cos(ht), math.sin(ht)
+        cp, sp = math.cos(hp), math.sin(hp)
+        pose = (
+            x, y, z,
+            sf * ct * cp - cf * st * sp, cf * st * cp + sf * ct * sp,
+            cf * ct * sp - sf * st * cp, cf * ct * cp + sf * st * sp,
+        )  # fmt: skip
+        cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+        cp, sp = math.cos(psi), math.sin(psi)
+        twist = (
+            cp * ct * vx + sp * ct * vy - st * vz,
+            (cp * st * sf - sp * cf) * vx + (sp * st * sf + cp * cf) * vy + ct * sf * vz,
+            (cp * st * cf + sp * sf) * vx + (sp * st * cf - cp * sf) * vy + ct * cf * vz,
+            p, q, r,
+        )  # fmt: skip
+        stamp = (int(ns // _NS_PER_S), int(ns % _NS_PER_S))
+        values: dict[str, dict[str, tuple[float, ...]]] = {
+            "/odom": {"pose": pose, "twist": twist},
+            "/tf": {"transform0": pose},
+            "/quadfield/inputs": {"data": tuple(float(v) for v in snap.inputs)},
+            "/quadfield/rotor_forces": {"data": tuple(float(v) for v in snap.forces_N)},
+            "/quadfield/clearance": {"data": (float(snap.rho_m),)},
+        }
+        out = []
+        for topic, fields in values.items():
+            layout = self._layouts[topic]
+            buf = bytearray(layout.template)
+            if layout.stamp is not None:
+                struct.pack_into("<iI", buf, layout.stamp, *stamp)
+            for name, numbers in fields.items():
+                struct.pack_into(f"<{len(numbers)}d", buf, layout.fields[name][0], *numbers)
+            out.append((topic, bytes(buf)))
+        return out
 
     def close(self) -> Path | None:
         """Finish the bag and put it in place; returns its path (None if nothing was
