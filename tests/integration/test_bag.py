@@ -640,6 +640,25 @@ def test_refusals(exact_run, tmp_path):
         exact_run.rows[::2]
     )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fifo.mcap", "link.mcap", "there.mcap"]
+    with pytest.raises(InputError) as err:
+        bag.BagWriter(existing, where="record")
+    assert err.value.message == f"record: '{existing}' exists: choose another name"
+
+
+def test_a_killed_writer_leaves_a_folder_the_next_one_removes(exact_run, tmp_path):
+    child = subprocess.Popen(["true"])  # a process that has ended
+    child.wait()
+    pid = child.pid
+    left = tmp_path / f".run.mcap.{pid}-0badf00d.tmp"
+    (left / "run").mkdir(parents=True)
+    (left / "run" / "run.mcap").write_bytes(b"half a bag")
+    mine = tmp_path / f".run.mcap.{os.getppid()}-0badf00d.tmp"  # a live process's: kept
+    mine.mkdir()
+    bag.write_bag(exact_run, tmp_path / "run.mcap")
+    assert sorted(p.name for p in tmp_path.iterdir()) == [mine.name, "run.mcap"]
+    with open(tmp_path / "run.mcap", "rb") as f:
+        (metadata,) = list(make_reader(f).iter_metadata())
+    assert "path: run.mcap" in metadata.metadata["serialized_metadata"]  # its own name
 
 
 def test_bag_info_refusals(tmp_path, exact_run):

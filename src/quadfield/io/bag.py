@@ -594,8 +594,10 @@ def check_target(path: str | os.PathLike[str], overwrite: bool, where: str = "ba
             where, None, f"'{given}' is not a regular file (a folder, a device or a FIFO)"
         )
     if os.path.lexists(target) and not overwrite:
-        hint = "give --force" if where.startswith("-") else "pass overwrite=True"
-        raise InputError(where, None, f"'{given}' exists: {hint} to replace it")
+        hint = {"bag": "pass overwrite=True to replace it"}.get(where, "choose another name")
+        if where.startswith("-"):
+            hint = "give --force to replace it"
+        raise InputError(where, None, f"'{given}' exists: {hint}")
     if target.suffix != ".mcap":
         raise InputError(where, None, f"'{given}': a bag is an MCAP file, name it FILE.mcap")
     if not target.parent.is_dir():
@@ -656,6 +658,32 @@ def message_definitions(distro: str) -> dict[str, tuple[str, str]]:
     return found
 
 
+def _remove_stale(target: Path) -> None:
+    """Remove the hidden folders that writers of ``target`` killed mid-bag left beside it
+    (``.NAME.PID-TOKEN.tmp``, PID no longer running)."""
+    prefix = f".{target.name}."
+    with contextlib.suppress(OSError), os.scandir(target.parent) as entries:
+        for entry in entries:
+            name = entry.name
+            if not (name.startswith(prefix) and name.endswith(".tmp") and entry.is_dir()):
+                continue
+            pid = name[len(prefix) :].split("-", 1)[0]
+            if not pid.isdigit() or int(pid) == os.getpid() or _alive(int(pid)):
+                continue
+            shutil.rmtree(entry.path, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    """Whether a process ``pid`` runs (or cannot be told apart from one that does)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True
+    return True
+
+
 class _Store:
     """The rosbags writer of one bag in a hidden folder beside its target."""
 
@@ -671,10 +699,18 @@ class _Store:
         from rosbags.rosbag2 import StoragePlugin, Writer
 
         self.target = target
+        _remove_stale(target)
         self.folder = target.parent / f".{target.name}.{os.getpid()}-{secrets.token_hex(4)}.tmp"
-        self.definitions = message_definitions(distro)
-        self.writer = Writer(self.folder, version=9, storage_plugin=StoragePlugin.MCAP)
-        self.writer.open()
+        self.folder.mkdir()
+        # rosbags writes FOLDER/NAME/NAME.mcap: the file's own metadata then names the target
+        self.bag = self.folder / target.stem
+        try:
+            self.definitions = message_definitions(distro)
+            self.writer = Writer(self.bag, version=9, storage_plugin=StoragePlugin.MCAP)
+            self.writer.open()
+        except BaseException:
+            shutil.rmtree(self.folder, ignore_errors=True)
+            raise
         self.connections: dict[str, Any] = {}
         zero = QosTime(0, 0)
         self.latched = [
@@ -786,7 +822,7 @@ class _Store:
 
     def close(self, overwrite: bool) -> None:
         self.writer.close()
-        written = self.folder / f"{self.folder.name}.mcap"
+        written = self.bag / f"{self.bag.name}.mcap"
         try:
             if overwrite:
                 os.replace(written, self.target)
@@ -824,13 +860,15 @@ class BagWriter:
         every: int = 1,
         distro: str = "jazzy",
         scan_rate_hz: float | None = None,
+        where: str = "bag",
     ) -> None:
-        """Check the target and the options (``InputError``); nothing is written yet."""
+        """Check the target and the options (``InputError`` naming ``where``, the command or
+        option that gave the path); nothing is written yet."""
         if distro not in DISTROS:
             raise InputError("bag", "distro", f"'{distro}' is none of {', '.join(DISTROS)}")
         if isinstance(every, bool) or not isinstance(every, int) or every < 1:
             raise InputError("bag", "every", f"must be a whole number >= 1, got {every!r}")
-        self.target = check_target(path, overwrite)
+        self.target = check_target(path, overwrite, where)
         self.path = self.target
         """Where the bag appears (the target, a symbolic link resolved)."""
         self.overwrite = overwrite
