@@ -7,7 +7,7 @@ median:
 - ``cli_*``: wall time of the ``quadfield run SCENARIO`` command (a fresh process each time,
   kernels already compiled by a warm-up call) without and with ``--bag``, alternating, for
   ``report-sim1`` (60 s, model plant, exact sensing: 6 001 rows) and ``report-gazebo-sim1``
-  (80 s, MuJoCo plant, a 45 x 90 laser block: 8 001 rows and 200 kept scans of 4 050 rays),
+  (80 s, MuJoCo plant, a 45 x 90 laser block: 8 001 rows and 161 kept scans of 4 050 rays),
   with ``--no-figures`` and with the figures (the default command). The overhead is the
   ratio with / without; target <= 1.20.
 - ``write_bag_*``: ``io.bag.write_bag`` alone in this process (the run flown once, outside
