@@ -138,10 +138,17 @@ def run(
         bool, typer.Option("--3d", help="Also draw view_3d.png: path and obstacles in 3D.")
     ] = False,
     force: ForceOption = False,
+    bag: Annotated[
+        Path | None,
+        typer.Option(
+            help="Also write the run as a ROS 2 bag (MCAP; an existing FILE only with --force).",
+            metavar="FILE.mcap",
+        ),
+    ] = None,
 ) -> None:
     """Run one scenario: writes metrics.json, trajectory.csv, scenario.toml, the figures and
     manifest.json into --out, as one unit (the folder holds this run whole, or the previous
-    one whole)."""
+    one whole); --bag also writes a ROS 2 bag of the run."""
     from quadfield.sim.compile import as_plant
 
     try:
@@ -149,6 +156,10 @@ def run(
             raise InputError("--3d", None, "draws a figure: give --3d or --no-figures, not both")
         if plant is not None:
             as_plant(plant, "--plant", None)
+        if bag is not None:
+            from quadfield.io.bag import check_target
+
+            check_target(bag, force, "--bag")  # before the flight
     except InputError as exc:
         _fail(exc)
     from quadfield.viz.background import FigureWorker
@@ -156,7 +167,7 @@ def run(
     # First thing: the worker imports matplotlib while this process imports the compiler.
     worker = FigureWorker() if figures else None
     try:
-        _run(scenario, plant, out, set_ or [], worker, view_3d, force)
+        _run(scenario, plant, out, set_ or [], worker, view_3d, force, bag)
     finally:  # never leave a worker behind, however the command ends (Ctrl-C included)
         if worker:
             worker.close()
@@ -173,6 +184,7 @@ def _run(
     worker: FigureWorker | None,
     view_3d: bool,
     force: bool,
+    bag: Path | None = None,
 ) -> None:
     from quadfield.scenario.loader import load_scenario
 
@@ -181,6 +193,10 @@ def _run(
         plant = plant or sc.plant
         result, names, interrupted, figure_error = _fly_and_write(sc, plant, unit, worker, view_3d)
     paths = [out / name for name in names]
+    if bag is not None:
+        paths.append(_write_run_bag(result, bag, force, out))
+        if interrupted:
+            _say(f"wrote {bag}")
     if interrupted:
         _complain(
             "interrupted:",
@@ -242,6 +258,25 @@ def _fly_and_write(
     unit.commit({"scenario": sc.name, "plant": str(plant), "status": result.metrics["status"]})
     names = [path.name for path in written] + [MANIFEST]
     return result, names, interrupted, figure_error
+
+
+def _write_run_bag(result: Any, bag: Path, force: bool, out: Path) -> Path:
+    """Write ``result`` as the ROS 2 bag ``bag`` (``io.bag.write_bag``; ``force`` replaces
+    an existing file) and return its path. Bad input: one line, exit 2; a failed write one
+    line, exit 1; Ctrl-C one line, exit 130: no bag, ``out`` keeps the run."""
+    from quadfield.io.bag import write_bag
+
+    try:
+        write_bag(result, bag, overwrite=force, where="--bag")
+    except InputError as exc:
+        _fail(exc)
+    except KeyboardInterrupt:
+        _complain("interrupted:", f"the bag was not written; {out} holds the run", "yellow")
+        raise typer.Exit(code=130) from None
+    except OSError as exc:
+        _complain("error:", f"cannot write the bag '{bag}': {exc.strerror or exc}")
+        raise typer.Exit(code=1) from None
+    return bag
 
 
 def _simulate_with_progress(sc: Any, plant: str, simulate: Any) -> Any:
@@ -592,6 +627,40 @@ def show(
     except InputError as exc:
         _fail(exc)
     sys.stdout.write(scenario_to_toml(sc))
+
+
+@app.command("bag-info")
+def bag_info(
+    path: Annotated[Path, typer.Argument(help="A ROS 2 bag's MCAP file.", metavar="FILE.mcap")],
+) -> None:
+    """Summarise a ROS 2 bag: each topic's type, message count, first and last stamp (s),
+    span and rate."""
+    from quadfield.io import bag
+
+    try:
+        info = bag.bag_info(path)
+    except InputError as exc:
+        _fail(exc)
+
+    def seconds(value: float) -> str:
+        return "—" if value != value else f"{value:.3f}"
+
+    _say(
+        f"{path}: {info.message_count} messages, {len(info.topics)} topics, "
+        f"{info.duration_s:.3f} s (t = {seconds(info.start_s)} to {seconds(info.end_s)} s)"
+    )
+    rows = [("topic", "type", "messages", "first (s)", "last (s)", "span (s)", "rate (Hz)")]
+    for t in info.topics:
+        rate = t.frequency_hz
+        rows.append(
+            (t.topic, t.type, str(t.messages), seconds(t.first_s), seconds(t.last_s),
+             seconds(t.last_s - t.first_s), "—" if rate != rate else f"{rate:.4g}")
+        )  # fmt: skip
+    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
+    for row in rows:  # plain columns: whole names on any terminal, easy to read by scripts
+        cells = [row[0].ljust(widths[0]), row[1].ljust(widths[1])]
+        cells += [cell.rjust(width) for cell, width in zip(row[2:], widths[2:], strict=True)]
+        _say("  ".join(cells).rstrip())
 
 
 @app.command()
