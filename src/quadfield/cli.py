@@ -876,7 +876,7 @@ def shell(
         pacer.set_speed(factor)
         view = None
         if foxglove is not None:
-            view = _live_view(foxglove, live)
+            view = _live_view(foxglove, live, pacer)
             pacer.viewers.append(view.publish)
     except InputError as exc:
         _fail(exc)
@@ -897,14 +897,12 @@ def shell(
     _say(session.status_line())
 
 
-def _live_view(address: str, live: Any) -> Any:
+def _live_view(address: str, live: Any, pacer: Any) -> Any:
     """The Foxglove live view serving at ``address`` (HOST:PORT), its goals checked as the
-    shell's are."""
-    from quadfield.live.foxglove_view import LiveView
+    shell's are (a goal taken while the run is paused is shown at once)."""
+    from quadfield.live.foxglove_view import LiveView, parse_address
 
-    host, _, port_text = address.rpartition(":")
-    if not port_text.isdigit() or not 0 < int(port_text) < 65536:
-        raise InputError("--foxglove", None, f"{address!r}: give HOST:PORT, a port in 1-65535")
+    host, port = parse_address(address)
 
     def on_goal(x: float, y: float, z: float, yaw: float | None) -> str | None:
         try:
@@ -912,9 +910,10 @@ def _live_view(address: str, live: Any) -> Any:
                 live.set_goal(x, y, z, yaw)
         except InputError as exc:
             return exc.problem
+        pacer.refresh()
         return None
 
-    return LiveView(host=host or "127.0.0.1", port=int(port_text), on_goal=on_goal)
+    return LiveView(host=host, port=port, on_goal=on_goal)
 
 
 def run_cli(argv: list[str] | None = None) -> int:

@@ -1,4 +1,5 @@
-"""ROS 2 bags of a flight: one MCAP file that Foxglove opens and ``ros2 bag play`` plays.
+"""ROS 2 bags of a flight (design §16.5): one MCAP file that Foxglove opens and
+``ros2 bag play`` plays.
 
 ``BagWriter`` records a live run incrementally (one ``Snapshot`` per control tick);
 ``write_bag`` writes a finished ``Result``. Both write the same topics, with standard messages

@@ -1,7 +1,7 @@
 """A Foxglove live view of a flight: a WebSocket server that shows the run and takes goals.
 
 ``LiveView`` starts a Foxglove WebSocket server (``foxglove-sdk``; loopback unless told
-otherwise) and publishes each ``Snapshot`` a live run hands it (design §16; frames as in design
+otherwise) and publishes each ``Snapshot`` a live run hands it (design §16.4; frames as in design
 §1.1: ``world`` z up, the body ``base_link``, the laser ``laser`` at the centre of mass):
 
 - ``/pose`` (``foxglove.PoseInFrame``, frame ``world``) and ``/odom`` (``foxglove.Odometry``:

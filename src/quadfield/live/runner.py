@@ -502,6 +502,15 @@ class Pacer:
             self.live.step(ticks)
             self._deliver(force_view=True)
 
+    def refresh(self) -> None:
+        """Show the viewers the run as it is now (after a change while paused)."""
+        with self.live.lock:
+            latest = self.live.snapshot()
+            if latest is not None:
+                self._last_view = time.monotonic()
+                for listener in list(self.viewers):
+                    self._call(self.viewers, listener, latest)
+
     def _deliver(self, force_view: bool = False) -> None:
         """Hand the new rows to the recorders and the latest to the viewers (a snapshot is
         built only for whoever takes it)."""

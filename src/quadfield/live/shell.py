@@ -89,6 +89,7 @@ class Shell:
         yaw = math.radians(v[3]) if len(v) == 4 else None
         with self.live.lock:
             goal = self.live.set_goal(v[0], v[1], v[2], yaw)
+        self.pacer.refresh()
         self.say(
             f"goal ({goal[0]:g}, {goal[1]:g}, {goal[2]:g}) m, yaw {math.degrees(goal[3]):.4g} deg"
         )
@@ -152,11 +153,17 @@ class Shell:
         )  # fmt: skip
         state = "ended" if done else pace
         got = f", reached at {reached:.2f} s" if reached is not None else ""
+        view = ""
+        if self.view is not None:
+            view = (
+                f" | foxglove {self.view.clients} client(s), {self.view.accepted} goal(s) "
+                f"taken, {self.view.rejected} message(s) refused"
+            )
         return (
             f"t {t:.2f} s ({state}, lag {pacer.stats.lag_s:.3f} s, overruns "
             f"{pacer.stats.overruns}) | position ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}) m | goal "
             f"({goal[0]:g}, {goal[1]:g}, {goal[2]:g}) m, {distance:.3f} m away{got} | "
-            f"clearance {rho:.3f} m | {status}"
+            f"clearance {rho:.3f} m | {status}{view}"
         )
 
     def _do_help(self, args: list[str]) -> None:
@@ -175,7 +182,9 @@ class Shell:
             raise InputError("record", None, "a recording runs already: record stop first")
         from quadfield.io.bag import BagWriter
 
-        writer = BagWriter(Path(args[0]))
+        sc = self.live.scenario
+        rate = sc.laser.rate_hz if sc.sensing == "laser" else None
+        writer = BagWriter(Path(args[0]), where="record", scan_rate_hz=rate)
         writer.__enter__()
         with self.live.lock:
             self.recorder = writer
