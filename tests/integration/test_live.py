@@ -230,6 +230,12 @@ def test_the_shell_from_a_pipe(tmp_path):
     assert len(saved["t"]) > 10 and (out / "goals.json").is_file() and (out / "xy.png").is_file()
     again = quadfield.load_scenario(str(out / "scenario.toml"))
     assert again.name == "report-sim1"
+    import json
+
+    log = json.loads((out / "goals.json").read_text())
+    assert [g["goal"][:3] for g in log["goals"]] == [[7.0, 7.0, 7.0], [0.0, 7.0, 7.0]]
+    change = log["world_changes"][0]
+    assert change["added"] == 1 and change["obstacle"]["radius_m"] == 0.4
 
 
 @pytest.mark.slow

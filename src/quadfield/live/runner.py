@@ -112,6 +112,8 @@ class LiveRun:
             self._steps_per_tick = 1
         self.obstacles = list(sc.obstacles)
         self.goals = [GoalVisit(self.spec.goal, 0.0)]
+        self.world_changes: list[dict] = []
+        """Every obstacle added or removed in flight: time (s), what, the obstacle."""
         self._rows_seen = 0  # rows handed out as snapshots
         self._goal_rows = 0  # rows checked against the current goal
         self._scans_seen = 0
@@ -274,7 +276,11 @@ class LiveRun:
             where = ".".join(str(part) for part in first["loc"])
             key = f"obstacle.{where}" if where else "obstacle"
             raise InputError(self._where(), key, first["msg"]) from None
-        return self._set_world([*self.obstacles, model], len(self.obstacles), check=model)
+        index = self._set_world([*self.obstacles, model], len(self.obstacles), check=model)
+        self.world_changes.append(
+            {"t_s": self.t_s, "added": index, "obstacle": model.model_dump(mode="json")}
+        )
+        return index
 
     def remove_obstacle(self, index: int) -> Any:
         """Remove obstacle ``index``; returns it. InputError for an index that is not one."""
@@ -289,6 +295,9 @@ class LiveRun:
             )  # fmt: skip
         gone = self.obstacles[index]
         self._set_world([o for i, o in enumerate(self.obstacles) if i != index], None, None)
+        self.world_changes.append(
+            {"t_s": self.t_s, "removed": index, "obstacle": gone.model_dump(mode="json")}
+        )
         return gone
 
     def _set_world(self, obstacles: list, index: int | None, check: Any) -> int:

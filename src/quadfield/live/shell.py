@@ -206,7 +206,8 @@ class Shell:
         with self.live.lock:
             result = self.live.result()
             goals = list(self.live.goals)
-        names = save_run(result, goals, Path(args[0]))
+            changes = list(self.live.world_changes)
+        names = save_run(result, goals, Path(args[0]), changes)
         self.say(f"wrote {', '.join(names)} into {args[0]}")
 
     def close(self) -> None:
@@ -218,11 +219,12 @@ class Shell:
             self.view.close()
 
 
-def save_run(result: Any, goals: list, out: Path) -> list[str]:
+def save_run(result: Any, goals: list, out: Path, world_changes: list | None = None) -> list[str]:
     """Write a live run so far into ``out`` as ``quadfield run`` does (metrics.json,
-    trajectory.csv, scenario.toml, the figures, manifest.json, as one unit) plus goals.json
-    (every goal, when set and when reached); returns the names written. Refuses a folder
-    holding files (``--force`` is not offered: pick a new one)."""
+    trajectory.csv, scenario.toml as started, the figures, manifest.json, as one unit) plus
+    goals.json (every goal, when set and when reached, and every obstacle added or removed in
+    flight); returns the names written. Refuses a folder holding files (``--force`` is not
+    offered: pick a new one)."""
     import json
 
     from quadfield.io.outputs import MANIFEST, OutputFolder
@@ -240,7 +242,7 @@ def save_run(result: Any, goals: list, out: Path) -> list[str]:
         written.append(atomic_write(folder / "scenario.toml", lambda f: f.write(text)))
         log = [{"goal": list(g.goal), "set_at_s": g.set_at_s, "reached_at_s": g.reached_at_s}
                for g in goals]  # fmt: skip
-        body = json.dumps({"goals": log}, indent=2) + "\n"
+        body = json.dumps({"goals": log, "world_changes": world_changes or []}, indent=2) + "\n"
         written.append(atomic_write(folder / "goals.json", lambda f: f.write(body)))
         if len(result.t):
             for name, plot in (("xy.png", plot_xy), ("xz_yz.png", plot_xz_yz),
