@@ -274,3 +274,19 @@ def test_the_shell_on_a_terminal(tmp_path):
     assert child.exitstatus == 0
     saved = quadfield.read_csv(out / "trajectory.csv")
     assert np.linalg.norm([saved["x"][-1] - 1.0, saved["y"][-1] - 8.0, saved["z"][-1] - 6.0]) < 0.2
+
+
+def test_the_example_session_runs_clean(tmp_path):
+    """examples/live_session.txt, piped into the shell: every command succeeds, the goal is
+    reached, the run is saved."""
+    import subprocess
+
+    example = Path(__file__).resolve().parents[2] / "examples" / "live_session.txt"
+    proc = subprocess.run(
+        [str(QUADFIELD), "shell", "report-sim1", "--paused"],
+        stdin=example.open(), capture_output=True, text=True, timeout=120, cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "error:" not in proc.stdout + proc.stderr
+    assert "reached at" in proc.stdout
+    assert (tmp_path / "out" / "live-example" / "goals.json").is_file()

@@ -56,7 +56,7 @@ class Shell:
         except ValueError as exc:
             self.say(f"error: {exc}")
             return True
-        if not words:
+        if not words or words[0].startswith("#"):  # nothing, or a comment
             return True
         name, args = words[0].lower(), words[1:]
         if name in ("quit", "exit"):
