@@ -25,6 +25,7 @@ from hypothesis import strategies as st
 from quadfield.errors import InputError
 from quadfield.io import bag
 from quadfield.live.snapshot import ScanFrame, Snapshot
+from quadfield.model import quaternions
 from quadfield.model.frames import rotation_WB
 from quadfield.scenario.loader import load_scenario
 from quadfield.sim.simulation import simulate
@@ -161,10 +162,10 @@ def block_run():
 @settings(max_examples=300, deadline=None)
 @given(ANGLE, PITCH, ANGLE)
 def test_quaternion_is_the_rotation_of_the_angles(phi, theta, psi):
-    q = bag.quaternion_from_rpy(phi, theta, psi)
+    q = quaternions.quaternion_from_rpy(phi, theta, psi)
     assert np.linalg.norm(q) == pytest.approx(1.0, abs=1e-14)
     np.testing.assert_allclose(matrix_of(q), rotation_WB(phi, theta, psi), atol=1e-14)
-    np.testing.assert_allclose(bag.rpy_from_quaternion(q), [phi, theta, psi], atol=1e-9)
+    np.testing.assert_allclose(quaternions.rpy_from_quaternion(q), [phi, theta, psi], atol=1e-9)
 
 
 @settings(max_examples=200, deadline=None)
@@ -179,14 +180,16 @@ def test_body_velocity_is_the_transposed_rotation(phi, theta, psi, vx, vy, vz):
 @given(ANGLE, PITCH, ANGLE)
 def test_matrix_quaternion_and_z_axis(phi, theta, psi):
     R = rotation_WB(phi, theta, psi)
-    np.testing.assert_allclose(matrix_of(bag.quaternion_from_matrix(R)), R, atol=1e-12)
+    np.testing.assert_allclose(matrix_of(quaternions.quaternion_from_matrix(R)), R, atol=1e-12)
     axis = R[:, 0]
-    np.testing.assert_allclose(matrix_of(bag.quaternion_z_to(axis))[:, 2], axis, atol=1e-12)
-    np.testing.assert_allclose(matrix_of(bag.quaternion_z_to(-axis))[:, 2], -axis, atol=1e-12)
+    np.testing.assert_allclose(matrix_of(quaternions.quaternion_z_to(axis))[:, 2], axis, atol=1e-12)
+    np.testing.assert_allclose(
+        matrix_of(quaternions.quaternion_z_to(-axis))[:, 2], -axis, atol=1e-12
+    )
 
 
 def test_z_axis_onto_minus_z():
-    np.testing.assert_allclose(matrix_of(bag.quaternion_z_to([0, 0, -1]))[:, 2], [0, 0, -1])
+    np.testing.assert_allclose(matrix_of(quaternions.quaternion_z_to([0, 0, -1]))[:, 2], [0, 0, -1])
 
 
 def _roundtrip(cdr: object, msgtype: str, distro: str = "jazzy") -> object:
@@ -238,7 +241,7 @@ def test_tick_blocks_equal_one_message_at_a_time(n, seed, span):
     blocks = bag.tick_messages(t, states, inputs, forces, rho)
     for i in range(n):
         ns = int(bag.stamp_ns(t[i]))
-        q = bag.quaternion_from_rpy(*states[i, 3:6])
+        q = quaternions.quaternion_from_rpy(*states[i, 3:6])
         pose = np.concatenate([states[i, :3], q])
         twist = np.concatenate([bag.body_velocity(states[i, 3:6], states[i, 6:9]), states[i, 9:12]])
         assert blocks["/odom"][i].tobytes() == bag.encode_odometry(ns, pose, twist).bytes()
@@ -370,7 +373,7 @@ def _check_run_bag(result, path: Path) -> dict:
             vec(odom[i].twist.twist.linear), R.T @ rows[i, 7:10], atol=1e-13, rtol=1e-13
         )
         assert vec(odom[i].twist.twist.angular).tolist() == rows[i, 10:13].tolist()
-    rpy = bag.rpy_from_quaternion(np.array([quat(m.pose.pose.orientation) for m in odom]))
+    rpy = quaternions.rpy_from_quaternion(np.array([quat(m.pose.pose.orientation) for m in odom]))
     np.testing.assert_allclose(rpy, rows[:, 4:7], atol=1e-12)
     tf = [m.transforms[0] for _, m in msgs["/tf"]]
     assert {(x.header.frame_id, x.child_frame_id) for x in tf} == {("world", "base_link")}

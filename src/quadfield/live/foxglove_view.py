@@ -52,6 +52,7 @@ import numpy as np
 
 from quadfield.errors import InputError
 from quadfield.live.snapshot import ScanFrame, Snapshot
+from quadfield.model.quaternions import quaternion_from_matrix, quaternion_from_rpy, quaternion_z_to
 from quadfield.world.domain import WORLD_LIMIT_M
 from quadfield.world.kinds import (
     BOX,
@@ -169,50 +170,11 @@ def parse_address(text: str, where: str = "--foxglove") -> tuple[str, int]:
     return host, port
 
 
-def quaternion_from_rpy(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
-    """Unit quaternion (x, y, z, w) of R_WB = Rz(psi) Ry(theta) Rx(phi) (angles in rad)."""
-    cr, sr = math.cos(phi / 2), math.sin(phi / 2)
-    cp, sp = math.cos(theta / 2), math.sin(theta / 2)
-    cy, sy = math.cos(psi / 2), math.sin(psi / 2)
-    return (
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-        cr * cp * cy + sr * sp * sy,
-    )
+def _quaternion(q: Any) -> Any:
+    """The Foxglove message of a quaternion x, y, z, w (4,)."""
+    from foxglove import messages as fm
 
-
-def quaternion_from_matrix(R: np.ndarray) -> tuple[float, float, float, float]:
-    """Unit quaternion (x, y, z, w) of the rotation matrix ``R`` (3, 3) (Shepperd's method)."""
-    m = np.asarray(R, dtype=float)
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
-    if tr > 0:
-        s = 2.0 * math.sqrt(1.0 + tr)
-        q = ((m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, s / 4)
-    elif m[0, 0] >= m[1, 1] and m[0, 0] >= m[2, 2]:
-        s = 2.0 * math.sqrt(max(1.0 + m[0, 0] - m[1, 1] - m[2, 2], 0.0))
-        q = (s / 4, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s)
-    elif m[1, 1] >= m[2, 2]:
-        s = 2.0 * math.sqrt(max(1.0 + m[1, 1] - m[0, 0] - m[2, 2], 0.0))
-        q = ((m[0, 1] + m[1, 0]) / s, s / 4, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s)
-    else:
-        s = 2.0 * math.sqrt(max(1.0 + m[2, 2] - m[0, 0] - m[1, 1], 0.0))
-        q = ((m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, s / 4, (m[1, 0] - m[0, 1]) / s)
-    n = math.sqrt(sum(c * c for c in q))
-    return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
-
-
-def quaternion_z_to(axis: np.ndarray) -> tuple[float, float, float, float]:
-    """Unit quaternion (x, y, z, w) of a rotation taking +z onto the unit ``axis`` (its turn
-    about the axis unspecified: for shapes symmetric about it). Built from an orthonormal frame
-    around the axis, so it is exact to rounding for every axis, -z and its neighbours too."""
-    a = np.asarray(axis, dtype=float)
-    a = a / np.linalg.norm(a)
-    helper = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    u = np.cross(helper, a)
-    u /= np.linalg.norm(u)
-    v = np.cross(a, u)
-    return quaternion_from_matrix(np.column_stack([u, v, a]))
+    return fm.Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3]))
 
 
 def _rotation_WB(phi: float, theta: float, psi: float) -> np.ndarray:
@@ -511,7 +473,7 @@ class LiveView:
         st = s.state
         q = quaternion_from_rpy(float(st[3]), float(st[4]), float(st[5]))
         position = fm.Vector3(x=float(st[0]), y=float(st[1]), z=float(st[2]))
-        orientation = fm.Quaternion(x=q[0], y=q[1], z=q[2], w=q[3])
+        orientation = _quaternion(q)
         pose = fm.Pose(position=position, orientation=orientation)
         with contextlib.suppress(Exception):  # a stopped server: the channels do nothing either
             self._server.broadcast_time(ns)
@@ -590,7 +552,7 @@ class LiveView:
                 self._transforms(
                     stamp,
                     fm.Vector3(x=float(pos[0]), y=float(pos[1]), z=float(pos[2])),
-                    fm.Quaternion(x=q[0], y=q[1], z=q[2], w=q[3]),
+                    _quaternion(q),
                 ),
                 log_time=ns,
             )
@@ -814,10 +776,10 @@ def obstacle_primitives(
     cubes: list = []
     g = float(grow_m)
 
-    def pose(c: np.ndarray, q: tuple = (0.0, 0.0, 0.0, 1.0)) -> Any:
+    def pose(c: np.ndarray, q: Any = (0.0, 0.0, 0.0, 1.0)) -> Any:
         return fm.Pose(
             position=fm.Vector3(x=float(c[0]), y=float(c[1]), z=float(c[2])),
-            orientation=fm.Quaternion(x=q[0], y=q[1], z=q[2], w=q[3]),
+            orientation=_quaternion(q),
         )
 
     def sphere(c: np.ndarray, r: float) -> None:
@@ -906,7 +868,7 @@ def _goal_entity(fm: Any, stamp: Any, goal: tuple, radius_m: float) -> Any:
             fm.ArrowPrimitive(
                 pose=fm.Pose(
                     position=fm.Vector3(x=x, y=y, z=z),
-                    orientation=fm.Quaternion(x=q[0], y=q[1], z=q[2], w=q[3]),
+                    orientation=_quaternion(q),
                 ),
                 shaft_length=3 * r,
                 shaft_diameter=r / 4,
