@@ -876,7 +876,7 @@ def shell(
         pacer.set_speed(factor)
         view = None
         if foxglove is not None:
-            view = _live_view(foxglove, live, pacer)
+            view = _live_view(foxglove, pacer)
             pacer.viewers.append(view.publish)
     except InputError as exc:
         _fail(exc)
@@ -897,23 +897,13 @@ def shell(
     _say(session.status_line())
 
 
-def _live_view(address: str, live: Any, pacer: Any) -> Any:
+def _live_view(address: str, pacer: Any) -> Any:
     """The Foxglove live view serving at ``address`` (HOST:PORT), its goals checked as the
     shell's are (a goal taken while the run is paused is shown at once)."""
     from quadfield.live.foxglove_view import LiveView, parse_address
 
     host, port = parse_address(address)
-
-    def on_goal(x: float, y: float, z: float, yaw: float | None) -> str | None:
-        try:
-            with live.lock:
-                live.set_goal(x, y, z, yaw)
-        except InputError as exc:
-            return exc.problem
-        pacer.refresh()
-        return None
-
-    return LiveView(host=host, port=port, on_goal=on_goal)
+    return LiveView(host=host, port=port, on_goal=pacer.offer_goal)
 
 
 def run_cli(argv: list[str] | None = None) -> int:

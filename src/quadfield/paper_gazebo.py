@@ -191,16 +191,6 @@ def video_frames(runs: dict[str, Result]) -> int:
     return total
 
 
-def _fmt(value: Any) -> str:
-    if value is None:
-        return "—"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, float):
-        return f"{value:.4g}"
-    return str(value)
-
-
 def markdown(
     runs: dict[str, Result],
     matlab: dict[tuple[str, str], Result],
@@ -209,6 +199,8 @@ def markdown(
 ) -> list[str]:
     """The Gazebo section of ``report.md`` (lines): set-up, metrics against the MATLAB half,
     the differences, the yaw-rate band; ``design`` is the design document's link."""
+    from quadfield.paper import _fmt  # the MATLAB half's cell format (paper imports this module)
+
     lines = [
         "## The Gazebo half, on MuJoCo",
         "",

@@ -400,15 +400,7 @@ def test_a_client_goal_turns_the_live_run() -> None:
     pacer.set_speed(10.0)
     new_goal = (-3.0, -2.0, 6.0, 0.0)
 
-    def on_goal(x: float, y: float, z: float, yaw: float | None) -> str | None:
-        try:
-            with live.lock:
-                live.set_goal(x, y, z, yaw)
-        except InputError as exc:
-            return exc.problem
-        return None
-
-    with LiveView(port=0, on_goal=on_goal) as view:
+    with LiveView(port=0, on_goal=pacer.offer_goal) as view:
         pacer.viewers.append(view.publish)
 
         async def run() -> Client:

@@ -30,6 +30,15 @@ from quadfield.sim.sampled import simulate_sampled
 from quadfield.world.shapes import CAPSULE, HALFSPACE, cast_ray, nearest
 
 mujoco = pytest.importorskip("mujoco")
+EVERY_KIND = (
+    '[{type="sphere", center_m=[4, 0, 7], radius_m=1},'
+    ' {type="cylinder", center_m=[0, 5], radius_m=0.8},'
+    ' {type="cylinder", center_m=[-4, 0, 7], radius_m=0.5, axis=[1, 1, 0], length_m=3},'
+    ' {type="box", center_m=[0, -5, 7], size_m=[1, 2, 3], rotation_rpy_rad=[0.3, 0.2, 0.1]},'
+    ' {type="halfspace", point_m=[0, 0, -1], normal=[0, 0.1, 1]},'
+    ' {type="capsule", a_m=[3, 3, 6], b_m=[4, 4, 8], radius_m=0.4}]'
+)
+"""A world of every obstacle kind (the infinite cylinder, the half-space), as --set TOML."""
 
 
 def rk4_eq4(x0: np.ndarray, U: tuple, vp, dt: float, n: int) -> np.ndarray:
@@ -119,17 +128,9 @@ def test_attitude_conversions_round_trip_on_random_states():
 def test_the_scene_holds_every_obstacle_kind_where_the_world_does():
     """MuJoCo's own ray casts from the vehicle's scene hit where ``world.shapes`` says, for a
     world of every kind (the infinite cylinder as a long one, the half-space as a plane)."""
-    obstacles = (
-        '[{type="sphere", center_m=[4, 0, 7], radius_m=1},'
-        ' {type="cylinder", center_m=[0, 5], radius_m=0.8},'
-        ' {type="cylinder", center_m=[-4, 0, 7], radius_m=0.5, axis=[1, 1, 0], length_m=3},'
-        ' {type="box", center_m=[0, -5, 7], size_m=[1, 2, 3], rotation_rpy_rad=[0.3, 0.2, 0.1]},'
-        ' {type="halfspace", point_m=[0, 0, -1], normal=[0, 0.1, 1]},'
-        ' {type="capsule", a_m=[3, 3, 6], b_m=[4, 4, 8], radius_m=0.4}]'
-    )
     sc, plant = plant_for(
         "report-sim1",
-        sets=(f"obstacles={obstacles}", "start.position_m=[0, 0, 7]", "goal.position_m=[1, 1, 7]"),
+        sets=(f"obstacles={EVERY_KIND}", "start.position_m=[0, 0, 7]", "goal.position_m=[1, 1, 7]"),
     )
     kinds, data = obstacle_arrays(sc)
     m, d = plant.model, plant.data
@@ -266,18 +267,10 @@ def test_the_scene_gives_the_signed_distance_of_every_obstacle_kind():
     as a plane). Observed within 3e-15 m; asserted to 1e-9 m."""
     from quadfield.world.shapes import distance_to
 
-    obstacles = (
-        '[{type="sphere", center_m=[4, 0, 7], radius_m=1},'
-        ' {type="cylinder", center_m=[0, 5], radius_m=0.8},'
-        ' {type="cylinder", center_m=[-4, 0, 7], radius_m=0.5, axis=[1, 1, 0], length_m=3},'
-        ' {type="box", center_m=[0, -5, 7], size_m=[1, 2, 3], rotation_rpy_rad=[0.3, 0.2, 0.1]},'
-        ' {type="halfspace", point_m=[0, 0, -1], normal=[0, 0.1, 1]},'
-        ' {type="capsule", a_m=[3, 3, 6], b_m=[4, 4, 8], radius_m=0.4}]'
-    )
     sc, plant = plant_for(
         "report-sim1",
         sets=(
-            f"obstacles={obstacles}", "start.position_m=[0, 0, 7]", "goal.position_m=[1, 1, 7]",
+            f"obstacles={EVERY_KIND}", "start.position_m=[0, 0, 7]", "goal.position_m=[1, 1, 7]",
             "navigation.radius_m=0.05",
         ),
     )  # fmt: skip

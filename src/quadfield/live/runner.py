@@ -257,11 +257,8 @@ class LiveRun:
 
     def _inside(self, p: np.ndarray, kinds: np.ndarray, data: np.ndarray) -> str | None:
         """The obstacle of the world arrays that ``p`` (3,) (m) lies inside, described."""
-        from quadfield.world.shapes import distance_to
-
-        distance = getattr(distance_to, "py_func", distance_to)
         for i in range(len(kinds)):
-            if distance(kinds, data, i, *p)[0] <= 0.0:
+            if _signed_distance(kinds, data, i, p) <= 0.0:
                 return f"obstacle {i} ({describe(self.obstacles[i])})"
         return None
 
@@ -276,7 +273,8 @@ class LiveRun:
             where = ".".join(str(part) for part in first["loc"])
             key = f"obstacle.{where}" if where else "obstacle"
             raise InputError(self._where(), key, first["msg"]) from None
-        index = self._set_world([*self.obstacles, model], len(self.obstacles), check=model)
+        index = len(self.obstacles)
+        self._set_world([*self.obstacles, model], added=True)
         self.world_changes.append(
             {"t_s": self.t_s, "added": index, "obstacle": model.model_dump(mode="json")}
         )
@@ -294,31 +292,29 @@ class LiveRun:
                 f"no obstacle {index!r}: the world holds {len(self.obstacles)}",
             )  # fmt: skip
         gone = self.obstacles[index]
-        self._set_world([o for i, o in enumerate(self.obstacles) if i != index], None, None)
+        self._set_world([o for i, o in enumerate(self.obstacles) if i != index], added=False)
         self.world_changes.append(
             {"t_s": self.t_s, "removed": index, "obstacle": gone.model_dump(mode="json")}
         )
         return gone
 
-    def _set_world(self, obstacles: list, index: int | None, check: Any) -> int:
+    def _set_world(self, obstacles: list, added: bool) -> None:
+        """Fly on in the world of ``obstacles``; with ``added``, the last one is new and may
+        enclose neither the vehicle nor the goal (InputError, the world left as it was)."""
         try:
             kinds, data = world_arrays(obstacles)
         except ObstacleError as exc:
             raise InputError(self._where(), "obstacle", exc.problem) from None
-        if check is not None:
-            from quadfield.world.shapes import distance_to
-
-            distance = getattr(distance_to, "py_func", distance_to)
-            position = self.position()
-            for what, p in (("the vehicle", position), ("the goal", np.array(self.spec.goal[:3]))):
-                if distance(kinds, data, len(kinds) - 1, *p)[0] <= 0.0:
+        if added:
+            goal = np.array(self.spec.goal[:3])
+            for what, p in (("the vehicle", self.position()), ("the goal", goal)):
+                if _signed_distance(kinds, data, len(kinds) - 1, p) <= 0.0:
                     raise InputError(self._where(), "obstacle", f"{what} would lie inside it")
         spec = self.spec
         self._set_spec(spec._replace(world=World(kinds, data)))
         self.obstacles = obstacles
         if self.sampled and self.plant == Plant.MUJOCO:
             self._flight.rebuild_engine()
-        return -1 if index is None else index
 
     def describe_obstacles(self) -> list[str]:
         """One line per obstacle: its index and what it is."""
@@ -437,6 +433,14 @@ class LiveRun:
         return self._scan_frame(n - 1) if n else None
 
 
+def _signed_distance(kinds: np.ndarray, data: np.ndarray, i: int, p: np.ndarray) -> float:
+    """Signed distance (m) from ``p`` (3,) to obstacle ``i`` of the world arrays (negative
+    inside; ``world.shapes.distance_to`` run as plain Python: a few calls, nothing to compile)."""
+    from quadfield.world.shapes import distance_to
+
+    return float(getattr(distance_to, "py_func", distance_to)(kinds, data, i, *p)[0])
+
+
 @dataclass
 class Pacer:
     """Flies a ``LiveRun`` against the wall clock on its own thread. ``speed``: simulated
@@ -519,6 +523,17 @@ class Pacer:
                 self._last_view = time.monotonic()
                 for listener in list(self.viewers):
                     self._call(self.viewers, listener, latest)
+
+    def offer_goal(self, x: float, y: float, z: float, yaw_rad: float | None = None) -> str | None:
+        """A goal from a viewer (the Foxglove view's ``on_goal``): set under the run's lock and
+        shown at once; returns None, or the reason it was refused (``LiveRun.set_goal``)."""
+        try:
+            with self.live.lock:
+                self.live.set_goal(x, y, z, yaw_rad)
+        except InputError as exc:
+            return exc.problem
+        self.refresh()
+        return None
 
     def _deliver(self, force_view: bool = False) -> None:
         """Hand the new rows to the recorders and the latest to the viewers (a snapshot is

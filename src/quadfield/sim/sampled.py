@@ -257,7 +257,6 @@ class SampledFlight:
                 else:
                     st, guard, rho, rho_s, U1, U2, U3, U4 = tick(spec, ctrl, x, t, period, scr)
                 F = forces(spec.allocation, U1, U2, U3, U4)
-                self.inputs = (U1, U2, U3, U4, *F, rho, rho_s)
                 bad_column = -1
                 if k % every == 0 and n_rows < rows.shape[0]:
                     _record(rows[n_rows], t, scr.xm, rho, rho_s, U2, U3, U4, F, scr.report[R_UT1])

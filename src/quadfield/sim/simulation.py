@@ -53,14 +53,13 @@ def simulate(
     simulated time reached (s) after every chunk.
     """
     scenario = checked(scenario)
-    if plant is None:  # the plant the scenario names (``plant``, "model" unless it says)
-        plant = scenario.plant
+    # the plant the scenario names when none is given ("model" unless it says)
+    plant = as_plant(scenario.plant if plant is None else plant)
     period = control_period(scenario)
-    if as_plant(plant) == Plant.MUJOCO or (period is not None and as_plant(plant) == Plant.MODEL):
+    if plant == Plant.MUJOCO or (period is not None and plant == Plant.MODEL):
         from quadfield.sim.sampled import simulate_sampled
 
-        engine = as_plant(plant).value
-        return simulate_sampled(scenario, scenario.dt_s if period is None else period, engine)
+        return simulate_sampled(scenario, scenario.dt_s if period is None else period, plant.value)
     run = compile_run(scenario, plant)
     carry = new_carry(run.x0, run.outputs.metrics)
     last_step = run.spec.config.n_steps
