@@ -82,7 +82,8 @@ class Outputs(NamedTuple):
     """What a run writes (allocated by the caller)."""
 
     rows: np.ndarray
-    """(n_out, N_COLUMNS) one row per output step (``sim.signals``)."""
+    """(n_out, N_COLUMNS) one row per output step (``sim.signals``); a buffer shorter than
+    the run is a ring holding the latest rows (row i in slot i % n_out)."""
     metrics: np.ndarray
     """(N_METRICS,) the in-loop accumulators (``signals.M_*``)."""
     scan_log: np.ndarray
@@ -405,11 +406,15 @@ def assemble_driver(classes: tuple[type, ...]) -> Any:
                 spec.allocation, rep[R_U1], rep[R_U2], rep[R_U3], rep[R_U4]
             )
             bad_column = -1
-            if k % cfg.output_every == 0 and n_rows < rows.shape[0]:
-                _log(rows[n_rows], t, xm, rep, F1, F2, F3, F4)
-                bad_column = _finite_row(rows[n_rows])
+            if k % cfg.output_every == 0 and rows.shape[0] > 0:
+                # a ring: a buffer shorter than the run keeps its latest rows (a batch keeps 2)
+                row = rows[n_rows % rows.shape[0]]
+                _log(row, t, xm, rep, F1, F2, F3, F4)
+                bad_column = _finite_row(row)
                 if bad_column < 0:
                     n_rows += 1
+                    yaw_rate = abs(row[G.COL_STATE + S.R])
+                    metrics[G.M_MAX_YAW_RATE] = max(metrics[G.M_MAX_YAW_RATE], yaw_rate)
             if st_first == FL_OK:
                 f_min = min(min(F1, F2), min(F3, F4))
                 excess = demand_excess(cfg, rep[R_D1], rep[R_D2], rep[R_D3], rep[R_D4])

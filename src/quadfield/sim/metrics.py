@@ -45,7 +45,9 @@ def compute_metrics(
         last = rows[-1]
         pos_err = float(np.linalg.norm(last[_POS] - goal_p))
         yaw_err = float(abs(wrap_angle(last[_PSI] - goal.yaw_rad)))
-        max_yaw_rate = float(np.max(np.abs(rows[:, _YAW_RATE])))
+        # the largest |r| of every stored row: the loop's own (a batch passes its last row
+        # alone) or the rows' (a sampled loop does not accumulate it)
+        max_yaw_rate = max(float(acc[G.M_MAX_YAW_RATE]), float(np.max(np.abs(rows[:, _YAW_RATE]))))
     steps = max(acc[G.M_STEPS], 1.0)
     duration = max(end.t_end_s, 1e-12)
     return {

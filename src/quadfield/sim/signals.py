@@ -40,4 +40,5 @@ M_JERK_SQ = 12
 M_STEPS = 13
 M_SATURATED_STEPS = 14  # steps whose demanded rotor forces leave the rotor range
 M_MAX_EXCESS = 15  # the largest distance of a demanded rotor force outside it (N)
-N_METRICS = 16
+M_MAX_YAW_RATE = 16  # the largest |r| of the stored rows (rad/s)
+N_METRICS = 17
