@@ -1118,6 +1118,138 @@ def shell(
     _say(session.status_line())
 
 
+@app.command()
+def sweep(
+    file: Annotated[str, typer.Argument(help="A sweep file (TOML): base scenario, grid, draws.")],
+    out: Annotated[Path, typer.Option(help="The results folder (created; --resume to go on).")],
+    workers: Annotated[
+        int,
+        typer.Option(
+            help="Worker processes (local: 1 flies here on every core; dask: the "
+            "LocalCluster's size)."
+        ),
+    ] = 1,
+    backend: Annotated[str, typer.Option(help="local or dask.", metavar="local|dask")] = "local",
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            help="A Dask scheduler's address (tcp://HOST:8786); without it, a LocalCluster.",
+            metavar="ADDRESS",
+        ),
+    ] = None,
+    resume: Annotated[
+        bool, typer.Option(help="Continue the interrupted sweep the folder holds.")
+    ] = False,
+) -> None:
+    """Fly every run of a sweep file and write one row per run (swept values, metrics,
+    status) to OUT/results.parquet and OUT/results.csv, chunk by chunk."""
+    from quadfield.errors import read_text
+    from quadfield.sweep.runner import run_sweep
+    from quadfield.sweep.spec import load_sweep
+
+    try:
+        plan = load_sweep(file)
+        text = read_text(file, file, what="sweep file")
+        if workers < 1 or workers > 4096:
+            raise InputError("--workers", None, f"{workers}: use an integer in [1, 4096]")
+    except InputError as exc:
+        _fail(exc)
+    _say(
+        f"sweep {plan.name}: {plan.n_runs} runs in {plan.n_chunks} chunks of "
+        f"{plan.chunk_runs}, {backend} backend"
+        + (f" at {scheduler}" if scheduler else f", {workers} worker{'s' * (workers > 1)}")
+    )
+    try:
+        report = _sweep_with_progress(
+            plan, out, workers=workers, backend=backend, scheduler=scheduler, resume=resume,
+            source_text=text, run_sweep=run_sweep,
+        )  # fmt: skip
+    except InputError as exc:
+        _fail(exc)
+    except KeyboardInterrupt:
+        _complain(
+            "interrupted:",
+            f"the finished chunks are kept in '{out}'; `quadfield sweep {file} --out {out} "
+            "--resume` flies the rest",
+            "yellow",
+        )
+        raise typer.Exit(code=130) from None
+    rate = report.steps / report.wall_s if report.wall_s > 0 else 0.0
+    _say(
+        f"{report.runs_done} of {report.runs_total} runs in '{out}' "
+        f"({report.chunks_flown} chunks flown now in {report.wall_s:.1f} s, "
+        f"{rate / 1e6:.2f} M vehicle-steps/s); quadfield report {out} draws them"
+    )
+
+
+def _sweep_with_progress(plan: Any, out: Path, *, run_sweep: Any, **options: Any) -> Any:
+    """``run_sweep`` with a progress bar (runs done, runs/s, ETA) on a terminal."""
+    if not err_console.is_terminal:
+        return run_sweep(plan, out, **options)
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TaskProgressColumn,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    started: dict[str, float] = {}
+
+    with Progress(
+        TextColumn("[bold]sweep"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TaskProgressColumn(),
+        TextColumn("{task.fields[rate]}"),
+        TimeElapsedColumn(),
+        TextColumn("ETA"),
+        TimeRemainingColumn(),
+        console=err_console,
+        transient=True,
+    ) as bar:
+        task = bar.add_task("sweep", total=plan.n_runs, rate="")
+
+        def update(done: int, total: int) -> None:
+            import time
+
+            now = time.perf_counter()
+            if "t" not in started:
+                started["t"], started["n"] = now, done
+            elapsed = now - started["t"]
+            rate = (done - started["n"]) / elapsed if elapsed > 0 else 0.0
+            bar.update(task, completed=done, total=total, rate=f"{rate:.1f} runs/s")
+
+        return run_sweep(plan, out, progress=update, **options)
+
+
+@app.command()
+def report(
+    folder: Annotated[
+        Path, typer.Argument(help="A sweep's results folder (quadfield sweep --out).")
+    ],
+    out: Annotated[
+        Path | None, typer.Option(help="Where the report goes [default: FOLDER/report].")
+    ] = None,
+    gallery: Annotated[
+        int,
+        typer.Option(help="Trapped and collided runs to rerun and draw (0: none).", min=0, max=48),
+    ] = 6,
+) -> None:
+    """Write a sweep's report: success rates with Wilson intervals, distributions, heat maps
+    over two swept keys, success against forest density, a gallery of failed runs."""
+    from quadfield.analysis.sweep_report import write_report
+
+    try:
+        files = write_report(folder, out, gallery=gallery)
+    except InputError as exc:
+        _fail(exc)
+    for path in files:
+        _say(str(path))
+
+
 def _live_view(address: str, pacer: Any) -> Any:
     """The Foxglove live view serving at ``address`` (HOST:PORT), its goals checked as the
     shell's are (a goal taken while the run is paused is shown at once)."""

@@ -1,4 +1,4 @@
-"""The batch engine: many runs in one compiled parallel kernel (design §12).
+"""The batch engine: many runs in one compiled parallel kernel (design §18).
 
 Each run is compiled as ``simulate`` compiles it (``sim.compile``: its own spec, world, scratch,
 buffers and random generator) and flown by the very driver ``simulate`` flies
@@ -102,7 +102,6 @@ def _groups(runs: Sequence[CompiledRun]) -> dict[Any, list[int]]:
 def fly_batch(runs: Sequence[CompiledRun], threads: int | None = None) -> list[BatchRun]:
     """Fly compiled ``runs`` (``compile_batch``) on ``threads`` numba threads (None: numba's
     current setting) and return each one's ``BatchRun``, in order."""
-    from quadfield.sim.simulation import result_of
 
     carries = [new_carry(run.x0, run.outputs.metrics) for run in runs]
     previous = numba.get_num_threads()

@@ -1,2 +1,2 @@
 """Sweeps: many variants of a scenario flown in batches, locally or on a Dask cluster, their
-results one row per run (design §12)."""
+results one row per run (design §18)."""

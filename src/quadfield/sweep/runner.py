@@ -11,7 +11,6 @@ chunk as it arrives, so an interrupted sweep resumes where it stopped.
 
 from __future__ import annotations
 
-
 import os
 import threading
 import time
@@ -72,7 +71,13 @@ def results_schema(sweep: Sweep) -> Any:
     fields = [pa.field("run", pa.int64())]
     fields += [pa.field(k, t) for k, t in swept_types(sweep).items()]
     for name in METRIC_COLUMNS:
-        typ = pa.string() if name in TEXT_METRICS else pa.bool_() if name == "collided" else pa.float64()
+        typ = (
+            pa.string()
+            if name in TEXT_METRICS
+            else pa.bool_()
+            if name == "collided"
+            else pa.float64()
+        )
         fields.append(pa.field(name, typ))
     fields.append(pa.field("error", pa.string()))
     return pa.schema(fields)
@@ -168,11 +173,15 @@ def fly_chunk(sweep: Sweep, index: int, threads: int | None = None) -> Chunk:
                 ]
             )
             path_parts.append(part)
-    table = pa.table({k: pa.array(v, type=schema.field(k).type) for k, v in columns.items()}, schema=schema)
+    table = pa.table(
+        {k: pa.array(v, type=schema.field(k).type) for k, v in columns.items()}, schema=schema
+    )
     paths = None
     if keep:
         data = np.concatenate(path_parts) if path_parts else np.zeros((0, len(PATH_COLUMNS)))
-        arrays = [pa.array(data[:, 0].astype(np.int64))] + [pa.array(data[:, j]) for j in range(1, len(PATH_COLUMNS))]
+        arrays = [pa.array(data[:, 0].astype(np.int64))] + [
+            pa.array(data[:, j]) for j in range(1, len(PATH_COLUMNS))
+        ]
         paths = pa.table(arrays, names=list(PATH_COLUMNS))
     return Chunk(index, table, paths, steps)
 
@@ -370,4 +379,3 @@ def run_sweep(
 
 
 __all__ = ["METRIC_COLUMNS", "Chunk", "SweepReport", "fly_chunk", "results_schema", "run_sweep"]
-

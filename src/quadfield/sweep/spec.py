@@ -1,4 +1,4 @@
-"""Sweep files: a base scenario, fixed settings, a grid and seeded random draws (design §12).
+"""Sweep files: a base scenario, fixed settings, a grid and seeded random draws (design §18).
 
 A sweep file is TOML::
 
@@ -63,7 +63,18 @@ DISTRIBUTIONS = {
     "choice": "[a, b, ...]: one of the values, each equally likely",
 }
 """The random draws a ``[random]`` key may ask for, with the arguments each takes."""
-TOP_KEYS = ("name", "description", "base", "plant", "seed", "set", "grid", "random", "world", "output")
+TOP_KEYS = (
+    "name",
+    "description",
+    "base",
+    "plant",
+    "seed",
+    "set",
+    "grid",
+    "random",
+    "world",
+    "output",
+)
 OUTPUT_KEYS = ("trajectories", "trajectory_dt_s", "chunk_runs")
 WORLD_PREFIX = "world."
 
@@ -226,7 +237,9 @@ def _draw(key: str, spec: Any, where: str) -> Draw:
         )
     ((kind, args),) = spec.items()
     if kind not in DISTRIBUTIONS:
-        raise _fail(where, name, f"unknown distribution '{kind}'; use one of: {', '.join(DISTRIBUTIONS)}")
+        raise _fail(
+            where, name, f"unknown distribution '{kind}'; use one of: {', '.join(DISTRIBUTIONS)}"
+        )
     usage = f"{kind} takes {DISTRIBUTIONS[kind]}"
     if not isinstance(args, list) or not args:
         raise _fail(where, name, usage)
@@ -265,8 +278,11 @@ def parse_sweep(raw: dict[str, Any], where: str, folder: Path | None = None) -> 
         if key not in TOP_KEYS:
             raise _fail(where, key, f"unknown key; a sweep file takes: {', '.join(TOP_KEYS)}")
     name = raw.get("name", "sweep")
-    if not isinstance(name, str) or not name or len(name) > 100 or not all(
-        c.isalnum() or c in "-_." for c in name
+    if (
+        not isinstance(name, str)
+        or not name
+        or len(name) > 100
+        or not all(c.isalnum() or c in "-_." for c in name)
     ):
         raise _fail(where, "name", "must be 1-100 letters, digits, '-', '_' or '.'")
     description = raw.get("description", "")
@@ -305,7 +321,9 @@ def parse_sweep(raw: dict[str, Any], where: str, folder: Path | None = None) -> 
     random_raw = dict(_table(raw.get("random", {}), where, "random"))
     runs = random_raw.pop("runs", 1)
     if not isinstance(runs, int) or isinstance(runs, bool) or not 1 <= runs <= MAX_RUNS:
-        raise _fail(where, "random.runs", f"must be an integer in [1, {MAX_RUNS}], got {brief(runs)}")
+        raise _fail(
+            where, "random.runs", f"must be an integer in [1, {MAX_RUNS}], got {brief(runs)}"
+        )
     draws = tuple(_draw(key, spec, where) for key, spec in random_raw.items())
 
     world = dict(_table(raw.get("world", {}), where, "world"))
@@ -317,21 +335,31 @@ def parse_sweep(raw: dict[str, Any], where: str, folder: Path | None = None) -> 
 
         if generator not in GENERATORS:
             raise _fail(
-                where, "world.generator", f"{brief(generator)}: known: {', '.join(sorted(GENERATORS))}"
+                where,
+                "world.generator",
+                f"{brief(generator)}: known: {', '.join(sorted(GENERATORS))}",
             )
 
     output = _table(raw.get("output", {}), where, "output")
     for key in output:
         if key not in OUTPUT_KEYS:
-            raise _fail(where, f"output.{key}", f"unknown key; [output] takes: {', '.join(OUTPUT_KEYS)}")
+            raise _fail(
+                where, f"output.{key}", f"unknown key; [output] takes: {', '.join(OUTPUT_KEYS)}"
+            )
     trajectories = output.get("trajectories", False)
     if not isinstance(trajectories, bool):
         raise _fail(where, "output.trajectories", "must be true or false")
     trajectory_dt = output.get("trajectory_dt_s")
     if trajectory_dt is not None and (not _number(trajectory_dt) or not 0 < trajectory_dt <= 1e6):
-        raise _fail(where, "output.trajectory_dt_s", f"must be a time in s > 0, got {brief(trajectory_dt)}")
+        raise _fail(
+            where, "output.trajectory_dt_s", f"must be a time in s > 0, got {brief(trajectory_dt)}"
+        )
     chunk_runs = output.get("chunk_runs", DEFAULT_CHUNK_RUNS)
-    if not isinstance(chunk_runs, int) or isinstance(chunk_runs, bool) or not 1 <= chunk_runs <= MAX_CHUNK_RUNS:
+    if (
+        not isinstance(chunk_runs, int)
+        or isinstance(chunk_runs, bool)
+        or not 1 <= chunk_runs <= MAX_CHUNK_RUNS
+    ):
         raise _fail(where, "output.chunk_runs", f"must be an integer in [1, {MAX_CHUNK_RUNS}]")
 
     # a key swept twice, or swept and set
@@ -345,13 +373,19 @@ def parse_sweep(raw: dict[str, Any], where: str, folder: Path | None = None) -> 
             if not isinstance(key, str) or not key:
                 raise _fail(where, table, f"{brief(key)} is not a dotted scenario key")
             if key in seen:
-                raise _fail(where, f"{table}.{key}", f"also given in [{seen[key]}]: give a key once")
+                raise _fail(
+                    where, f"{table}.{key}", f"also given in [{seen[key]}]: give a key once"
+                )
             seen[key] = table
             if key.startswith(WORLD_PREFIX) and generator is None:
                 raise _fail(where, f"{table}.{key}", "a world key needs [world] generator = ...")
     for key in world:
         if WORLD_PREFIX + key in seen:
-            raise _fail(where, f"world.{key}", f"also given in [{seen[WORLD_PREFIX + key]}]: give a key once")
+            raise _fail(
+                where,
+                f"world.{key}",
+                f"also given in [{seen[WORLD_PREFIX + key]}]: give a key once",
+            )
 
     sweep = Sweep(
         name=name,
@@ -379,8 +413,21 @@ def parse_sweep(raw: dict[str, Any], where: str, folder: Path | None = None) -> 
     _check_values(sweep)
     digest = hashlib.sha256(
         _canonical(
-            [name, base, plant, seed, fixed, grid, [(d.key, d.kind, d.args) for d in draws], runs,
-             generator, sweep.world_params, trajectories, trajectory_dt, chunk_runs]
+            [
+                name,
+                base,
+                plant,
+                seed,
+                fixed,
+                grid,
+                [(d.key, d.kind, d.args) for d in draws],
+                runs,
+                generator,
+                sweep.world_params,
+                trajectories,
+                trajectory_dt,
+                chunk_runs,
+            ]
         ).encode()
     ).hexdigest()
     return _replace(sweep, digest=digest)

@@ -93,7 +93,9 @@ def sweep_from_json(text: str, where: str) -> Sweep:
 class SweepFolder:
     """The results folder of one sweep, locked while it is written (a context manager)."""
 
-    def __init__(self, out: str | Path, sweep: Sweep, *, resume: bool, source_text: str = "") -> None:
+    def __init__(
+        self, out: str | Path, sweep: Sweep, *, resume: bool, source_text: str = ""
+    ) -> None:
         """``out`` the folder; ``resume`` continue the sweep it holds (the same sweep);
         ``source_text`` the sweep file's text (kept as sweep.toml)."""
         self.path = Path(out)
@@ -200,13 +202,17 @@ def read_results(folder: str | Path) -> tuple[Sweep, Any]:
     path = Path(folder)
     record = path / SWEEP_JSON
     if not record.is_file():
-        raise InputError(str(path), None, "holds no sweep results (no sweep.json): run quadfield sweep --out")
+        raise InputError(
+            str(path), None, "holds no sweep results (no sweep.json): run quadfield sweep --out"
+        )
     sweep = sweep_from_json(record.read_text(), str(record))
-    chunks = sorted(
-        int(m.group(1))
-        for m in (_CHUNK.match(e.name) for e in os.scandir(path / CHUNKS))
-        if m
-    ) if (path / CHUNKS).is_dir() else []
+    chunks = (
+        sorted(
+            int(m.group(1)) for m in (_CHUNK.match(e.name) for e in os.scandir(path / CHUNKS)) if m
+        )
+        if (path / CHUNKS).is_dir()
+        else []
+    )
     if not chunks:
         raise InputError(str(path), None, "holds no finished run yet")
     table = pa.concat_tables([pq.read_table(chunk_path(path, i)) for i in chunks])
