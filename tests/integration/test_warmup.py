@@ -45,10 +45,24 @@ def loop_signature(scenario, plant: str) -> tuple | None:
 
 def test_the_warm_up_flies_every_loop_the_commands_fly():
     warm = [
-        loop_signature(quadfield.load_scenario(warmup.SCENARIO, list(c.overrides)), c.plant)
+        (
+            c.batch,
+            loop_signature(quadfield.load_scenario(warmup.SCENARIO, list(c.overrides)), c.plant),
+        )
         for c in warmup.combinations()
     ]
-    assert len(set(warm)) == len(warm) == 16  # no combination twice
+    assert len(set(warm)) == len(warm) == 18  # no combination twice
+    # the batch kernel of every shipped sweep (its runs' records are one numba type)
+    from quadfield.sweep.spec import load_sweep
+
+    sweeps = sorted((ROOT / "sweeps").glob("*.toml"))
+    assert sweeps
+    for path in sweeps:
+        plan = load_sweep(path)
+        for run in (0, plan.n_runs - 1):
+            sig = loop_signature(plan.scenario(run), plan.plant or "model")
+            assert (True, sig) in warm, (path.name, run)
+    warm = [sig for batch, sig in warm if not batch]
     flown = {}
     gazebo = {label for label, _, _ in paper_gazebo.planned_runs()}
     for label, name, overrides in paper.planned_runs():

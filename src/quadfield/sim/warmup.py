@@ -93,6 +93,13 @@ SETUPS: dict[str, tuple[str, tuple[str, ...]]] = {
 Gazebo built-ins and ``paper``'s Gazebo half on MuJoCo (design §5.8), ``run --plant
 mujoco`` of the report's scenarios, a physical vehicle's rotor-level loop with its limited
 field (design §7.4, §7.6) and the disturbed plant of ``robustness`` (design §7.7)."""
+BATCHES: dict[str, tuple[str, ...]] = {
+    "sweep batch, field guidance, exact sensing": (),
+    "sweep batch, a physical vehicle, rotor level": ('vehicle.preset="report-physical"',),
+}
+"""The batch kernels (``sim.batch``) of the shipped sweeps (``sweeps/``: Sim 1's gains, and
+forests crossed by a physical vehicle), by label: overrides of ``SCENARIO`` on the model
+plant."""
 WORKERS = 2
 """Worker processes (the development machine has two cores)."""
 LOCK_NAME = ".save.lock"
@@ -108,6 +115,8 @@ class Combination(NamedTuple):
     """ "model" or "chain"."""
     overrides: tuple[str, ...]
     """``--set`` overrides of ``SCENARIO`` (``SHORT`` included)."""
+    batch: bool = False
+    """Fly it through the batch kernel of sweeps (``sim.batch``) instead of ``simulate``."""
 
 
 def combinations(plants: Sequence[str] = PLANTS) -> list[Combination]:
@@ -125,7 +134,12 @@ def combinations(plants: Sequence[str] = PLANTS) -> list[Combination]:
         for label, (plant, overrides) in SETUPS.items()
         if plant in plants
     ]
-    return others[:3] + compiled + others[3:]  # the costliest first
+    batches = [
+        Combination(label, Plant.MODEL.value, (*SHORT, *overrides), batch=True)
+        for label, overrides in BATCHES.items()
+        if Plant.MODEL.value in plants
+    ]
+    return batches + others[:3] + compiled + others[3:]  # the costliest first
 
 
 def _cache_folder() -> Path | None:
@@ -217,7 +231,13 @@ def _fly(combo: Combination) -> float:
         from quadfield.scenario.loader import load_scenario
         from quadfield.sim.simulation import simulate
 
-        result = simulate(load_scenario(SCENARIO, list(combo.overrides)), combo.plant)
+        scenario = load_scenario(SCENARIO, list(combo.overrides))
+        if combo.batch:
+            from quadfield.sim.batch import run_batch
+
+            run_batch([scenario, scenario], combo.plant)
+            return time.perf_counter() - start
+        result = simulate(scenario, combo.plant)
         if result.scans is not None and len(result.scans.t):
             result.scans.hits_W(0)
     except Exception as exc:
