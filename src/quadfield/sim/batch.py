@@ -34,6 +34,11 @@ RING_ROWS = 2
 """Rows a metrics-only run keeps (a ring: the latest stored row survives a refused one)."""
 
 
+def _max_threads() -> int:
+    """The most threads numba may run (``NUMBA_NUM_THREADS``: the cores it found)."""
+    return int(getattr(numba.config, "NUMBA_NUM_THREADS", 1))
+
+
 class BatchRun(NamedTuple):
     """One run of a batch: what ``simulate`` would have returned, less what was not kept."""
 
@@ -106,7 +111,7 @@ def fly_batch(runs: Sequence[CompiledRun], threads: int | None = None) -> list[B
     carries = [new_carry(run.x0, run.outputs.metrics) for run in runs]
     previous = numba.get_num_threads()
     if threads is not None:
-        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+        numba.set_num_threads(max(1, min(threads, _max_threads())))
     try:
         for indices in _groups(runs).values():
             members = [runs[i] for i in indices]

@@ -98,7 +98,8 @@ def _as_type(value: Any, typ: Any) -> Any:
 class Chunk(NamedTuple):
     """What a chunk's work returns: its rows and, when kept, its trajectories."""
 
-    index: int
+    chunk: int
+    """Its index."""
     runs: Any
     """pyarrow Table (``results_schema``)."""
     paths: Any | None
@@ -201,7 +202,9 @@ def cores() -> int:
 def _init_worker(threads: int) -> None:
     import numba
 
-    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    from quadfield.sim.batch import _max_threads
+
+    numba.set_num_threads(max(1, min(threads, _max_threads())))
 
 
 def _fly_in_worker(sweep: Sweep, index: int) -> Chunk:
@@ -362,8 +365,8 @@ def run_sweep(
 
         try:
             for chunk in chunks:
-                folder.write_chunk(chunk.index, chunk.runs, chunk.paths)
-                done.add(chunk.index)
+                folder.write_chunk(chunk.chunk, chunk.runs, chunk.paths)
+                done.add(chunk.chunk)
                 runs_done += chunk.runs.num_rows
                 steps += chunk.steps
                 flown += 1
