@@ -339,6 +339,7 @@ def test_real_sweep_report_and_gallery_reruns(tmp_path: Path) -> None:
     for i in picked:
         again = rerun(sweep, i, statuses[i])
         assert again.matches, (i, again.status, statuses[i])
+        assert again.result is not None
         recorded = table.column("min_clearance_m")[i].as_py()
         assert again.result.metrics["min_clearance_m"] == pytest.approx(
             recorded, rel=1e-9, abs=1e-12
