@@ -1235,7 +1235,7 @@ def report(
     ] = None,
     gallery: Annotated[
         int,
-        typer.Option(help="Trapped and collided runs to rerun and draw (0: none).", min=0, max=48),
+        typer.Option(help="Trapped and collided runs to rerun and draw (0: none).", min=0, max=36),
     ] = 6,
 ) -> None:
     """Write a sweep's report: success rates with Wilson intervals, distributions, heat maps
