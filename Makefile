@@ -61,6 +61,12 @@ bench-vehicles: setup
 	$(PY) benchmarks/rotors.py
 	$(PY) benchmarks/forest.py --attraction auto --attraction straight
 
+# Sweeps: vehicle-steps/s of the batch engine at 1, 100 and 10 000 runs, one against two
+# workers, and the peak memory of a 100 000-run metrics-only sweep (benchmarks/sweep.py).
+.PHONY: bench-sweep
+bench-sweep: setup
+	$(PY) benchmarks/sweep.py
+
 # The hostile-input campaign: 10 000 generated cases through the API and the command line,
 # counts per class and outcome (writes benchmarks/results/fuzz.json; exit 1 on any failure).
 fuzz: setup
