@@ -334,6 +334,43 @@ def test_sweep_rows_independent_of_workers_and_chunking(tmp_path: Path) -> None:
     assert status["complete"] is True and status["runs_done"] == 12
 
 
+def test_refused_combination_is_a_row(tmp_path: Path) -> None:
+    """Each grid value is valid alone, their combination puts the start inside the cylinder
+    (axis through (3, 5), radius 1 m): that run's row says ``refused`` and why, the others
+    fly and equal their single runs."""
+    from quadfield.sweep.runner import run_sweep
+    from quadfield.sweep.spec import parse_sweep
+
+    raw = {
+        "name": "combo",
+        "base": "report-sim1",
+        "set": {"duration_s": 2.0},
+        "grid": {"start.position_m.0": [0.0, 3.0], "start.position_m.1": [0.0, 5.0]},
+    }
+    sweep = parse_sweep(raw, "combo.toml")
+    report = run_sweep(sweep, tmp_path / "out")
+    assert report.complete and report.runs_done == 4
+    rows = _results(tmp_path / "out").to_pylist()
+    assert [r["run"] for r in rows] == [0, 1, 2, 3]
+    assert rows[3]["status"] == "refused"
+    assert "run 3" in rows[3]["error"] and "start.position_m" in rows[3]["error"]
+    assert rows[3]["final_position_error_m"] is None
+    for i in range(3):
+        assert rows[i]["error"] is None
+        single = simulate(sweep.scenario(i)).metrics
+        assert rows[i]["status"] == single["status"]
+        assert rows[i]["path_length_m"] == single["path_length_m"]
+
+
+def test_resume_on_a_new_folder_starts_the_sweep(tmp_path: Path) -> None:
+    path = _sweep_file(tmp_path, QUICK_SWEEP)
+    out = tmp_path / "new"
+    proc = quadfield_cli("sweep", str(path), "--out", str(out), "--resume")
+    assert proc.returncode == 0, proc.stderr
+    assert _results(out).column("run").to_pylist() == list(range(12))
+    assert (out / "sweep.toml").read_text() == QUICK_SWEEP
+
+
 @pytest.mark.slow
 def test_sigkill_then_resume_equals_uninterrupted(
     tmp_path: Path, slow_reference: Any, processes: Processes
