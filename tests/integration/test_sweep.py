@@ -385,6 +385,12 @@ def test_sigkill_then_resume_equals_uninterrupted(
     assert proc.returncode == -signal.SIGKILL
     kept = len(_chunk_files(out))
     assert 1 <= kept < SLOW_RUNS, "the sweep ended before it could be killed mid-way"
+    from quadfield.sweep.store import read_results
+
+    _, partial = read_results(out)  # the finished chunks of a killed sweep, whole
+    runs = partial.column("run").to_pylist()
+    assert len(runs) >= kept and len(set(runs)) == len(runs)
+    assert partial.equals(slow_reference.take(runs))
     assert (
         not (out / "results.parquet").exists()
         or not json.loads((out / "status.json").read_text())["complete"]
