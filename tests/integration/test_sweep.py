@@ -44,6 +44,7 @@ LASER = [
 ]
 ROTORS = ['vehicle.preset="report-physical"']
 DISTURBED = [
+    "disturbances.drag_m2=[0.05, 0.05, 0.08]",
     "disturbances.wind_mps=[0.5, -0.3, 0.0]",
     "disturbances.gust_std_mps=0.4",
     "disturbances.gust_length_m=5.0",
@@ -105,10 +106,15 @@ def _assert_equal_to_single(scenarios: list[Any], plant: str | None) -> None:
 def test_batch_equals_single_runs(sensing: str, vehicle: str) -> None:
     extra, plant = VEHICLES[vehicle]
     sense = LASER if sensing == "laser" else []
-    scenarios = [_scenario(*sense, *extra, *_per_run(j, vehicle == "disturbed")) for j in range(3)]
+    disturbed = vehicle == "disturbed"
+    scenarios = [_scenario(*sense, *extra, *_per_run(j, disturbed)) for j in range(4)]
     if vehicle == "rotors":
         assert scenarios[0].vehicle.preset == "report-physical"
     _assert_equal_to_single(scenarios, plant)
+    # runs 0 and 3 share their start and differ in their seeds only: their generators decide
+    first, fourth = simulate(scenarios[0], plant).rows, simulate(scenarios[3], plant).rows
+    stochastic = sensing == "laser" or disturbed
+    assert np.array_equal(first, fourth) != stochastic
 
 
 def test_batch_mixes_combinations_and_early_ends() -> None:
