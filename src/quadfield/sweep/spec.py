@@ -27,8 +27,10 @@ A sweep file is TOML::
 
 Run ``i`` is grid point ``i // runs`` and draw ``i % runs``; its draws come from
 ``numpy.random.default_rng((seed, i))``, so a run's values depend on nothing but the file and
-``i`` (not on chunks, workers or machines). Every swept value is checked against the base
-scenario at load time, so an impossible value is refused before any run flies.
+``i`` (not on chunks, workers or machines). Every grid value, and the ends of every draw's
+range (every choice; a normal draw's mean), is checked against the base scenario at load time,
+so an impossible value is refused before any run flies; a combination refused only together
+(or a normal draw's tail outside a key's range) is a row with the status ``refused``.
 """
 
 from __future__ import annotations
