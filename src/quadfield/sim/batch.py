@@ -95,13 +95,42 @@ def compile_batch(
     return runs
 
 
-def _groups(runs: Sequence[CompiledRun]) -> dict[Any, list[int]]:
-    """Indices of ``runs`` grouped by the numba type of their records (one kernel each)."""
-    groups: dict[Any, list[int]] = {}
+def _groups(runs: Sequence[CompiledRun]) -> list[list[int]]:
+    """Indices of ``runs`` grouped by the numba type of their records (one kernel each).
+
+    ``numba.typeof`` of a run's record tree costs about a millisecond, more than a short run
+    flies in, so the runs are first grouped by what decides their type almost always (the
+    stage classes and the state's length) and a group is typed whole only when its members
+    are not all of one type (``typed.List`` refuses them)."""
+    from quadfield.sim.closed_loop import stage_classes
+
+    coarse: dict[Any, list[int]] = {}
     for i, run in enumerate(runs):
+        coarse.setdefault((stage_classes(run.spec), run.x0.shape[0]), []).append(i)
+    return list(coarse.values())
+
+
+def _typed_groups(runs: Sequence[CompiledRun], indices: list[int]) -> list[list[int]]:
+    """``indices`` split by the exact numba type of each run's records."""
+    exact: dict[Any, list[int]] = {}
+    for i in indices:
+        run = runs[i]
         key = numba.typeof((run.spec, run.scratch, run.outputs, run.rng, run.x0))
-        groups.setdefault(key, []).append(i)
-    return groups
+        exact.setdefault(key, []).append(i)
+    return list(exact.values())
+
+
+def _lists(runs: Sequence[CompiledRun], carries: list[np.ndarray], indices: list[int]) -> tuple:
+    """The kernel's typed lists of the runs ``indices`` (records of one numba type; numba
+    refuses, with some exception, a member of another type)."""
+    members = [runs[i] for i in indices]
+    return (
+        typed.List([r.spec for r in members]),
+        typed.List([r.scratch for r in members]),
+        typed.List([r.outputs for r in members]),
+        typed.List([r.rng for r in members]),
+        typed.List([carries[i] for i in indices]),
+    )
 
 
 def fly_batch(runs: Sequence[CompiledRun], threads: int | None = None) -> list[BatchRun]:
@@ -113,16 +142,15 @@ def fly_batch(runs: Sequence[CompiledRun], threads: int | None = None) -> list[B
     if threads is not None:
         numba.set_num_threads(max(1, min(threads, _max_threads())))
     try:
-        for indices in _groups(runs).values():
-            members = [runs[i] for i in indices]
-            with numba.parallel_chunksize(1):
-                fly_many(
-                    typed.List([r.spec for r in members]),
-                    typed.List([r.scratch for r in members]),
-                    typed.List([r.outputs for r in members]),
-                    typed.List([r.rng for r in members]),
-                    typed.List([carries[i] for i in indices]),
-                )
+        calls = []
+        for indices in _groups(runs):
+            try:
+                calls.append(_lists(runs, carries, indices))
+            except Exception:  # records of more than one type (an array of another layout)
+                calls += [_lists(runs, carries, exact) for exact in _typed_groups(runs, indices)]
+        with numba.parallel_chunksize(1):
+            for lists in calls:
+                fly_many(*lists)
     finally:
         numba.set_num_threads(previous)
     return [_batch_run(run, end_of(carry)) for run, carry in zip(runs, carries, strict=True)]
