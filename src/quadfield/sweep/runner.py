@@ -200,7 +200,13 @@ def cores() -> int:
 
 
 def _init_worker(threads: int) -> None:
+    """In a worker process: leave Ctrl-C to the parent (which stops the pool) and use
+    ``threads`` numba threads."""
+    import signal
+
     import numba
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     from quadfield.sim.batch import _max_threads
 
@@ -236,9 +242,12 @@ def local_chunks(sweep: Sweep, todo: list[int], workers: int) -> Iterator[Chunk]
                     if queue:
                         pending.add(pool.submit(_fly_in_worker, sweep, queue.pop(0)))
         except BaseException:
+            # Ctrl-C or an error: the chunks in flight are dropped, their workers stopped
             for future in pending:
                 future.cancel()
-            pool.shutdown(wait=False, cancel_futures=True)
+            for process in list(getattr(pool, "_processes", {}).values()):
+                process.terminate()
+            pool.shutdown(wait=True, cancel_futures=True)
             raise
 
 
