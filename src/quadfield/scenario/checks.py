@@ -9,6 +9,7 @@ validates is what runs.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
@@ -182,15 +183,23 @@ def _unstable_message(poly: np.ndarray, name: str) -> str:
     return f"the obstacle-free closed loop is unstable: its {label} polynomial {name} is not Hurwitz (needs {rule}){where_roots}"
 
 
+@functools.lru_cache(maxsize=4096)
+def _fastest_field_pole(gains: FieldGains) -> float:
+    """``fastest_pole`` of field guidance with ``gains`` (rad/s), computed once per gain set
+    (a sweep checks thousands of scenarios with a few)."""
+    pos, yaw = closed_loop_polynomials(gains)
+    for poly, name in ((pos, _POSITION_POLY), (yaw, _YAW_POLY)):
+        if not is_hurwitz(poly[::-1][:-1]):
+            raise ScenarioCheckError("gains", _unstable_message(poly, name))
+    roots = np.concatenate([np.roots(pos), np.roots(yaw)])
+    return float(np.max(np.abs(roots))) if roots.size else 0.0
+
+
 def fastest_pole(scenario: Scenario) -> float:
     """The fastest obstacle-free closed-loop pole (rad/s) of the scenario's guidance; refuses
     unstable gains and impossible tracking poles."""
     if scenario.guidance == "field":
-        pos, yaw = closed_loop_polynomials(field_gains(scenario))
-        for poly, name in ((pos, _POSITION_POLY), (yaw, _YAW_POLY)):
-            if not is_hurwitz(poly[::-1][:-1]):
-                raise ScenarioCheckError("gains", _unstable_message(poly, name))
-        roots = np.concatenate([np.roots(pos), np.roots(yaw)])
+        return _fastest_field_pole(field_gains(scenario))
     else:
         if scenario.tracking is None:
             raise ScenarioCheckError("tracking", "guidance = 'tracking' needs a [tracking] table")

@@ -178,19 +178,39 @@ class SweepFolder:
             write_table(chunk_path(self.path, index, "paths"), paths)
         write_table(chunk_path(self.path, index), runs)
 
-    def merge(self, status: dict[str, Any]) -> Any:
-        """Write results.parquet and results.csv from every chunk on disk (run order) and
-        status.json; returns the merged table."""
-        import pyarrow as pa
+    def merge(self, status: dict[str, Any]) -> int:
+        """Write results.parquet and results.csv from every chunk on disk (run order), one
+        chunk in memory at a time, each file beside its name then renamed; then status.json.
+        Returns the rows written."""
+        import pyarrow.csv as pacsv
         import pyarrow.parquet as pq
 
-        tables = [pq.read_table(chunk_path(self.path, i)) for i in sorted(self.done_chunks())]
-        table = pa.concat_tables(tables) if tables else None
-        if table is not None:
-            write_table(self.path / RESULTS_PARQUET, table)
-            write_table(self.path / RESULTS_CSV, table, "csv")
+        chunks = sorted(self.done_chunks())
+        rows = 0
+        if chunks:
+            targets = (self.path / RESULTS_PARQUET, self.path / RESULTS_CSV)
+            temps = [p.with_name(f".{p.name}.{os.getpid()}.tmp") for p in targets]
+            try:
+                schema = pq.read_schema(chunk_path(self.path, chunks[0]))
+                with (
+                    pq.ParquetWriter(temps[0], schema, compression="zstd") as parquet,
+                    pacsv.CSVWriter(temps[1], schema) as csv,
+                ):
+                    for index in chunks:
+                        table = pq.read_table(chunk_path(self.path, index))
+                        parquet.write_table(table)
+                        csv.write_table(table)
+                        rows += table.num_rows
+                for temp, target in zip(temps, targets, strict=True):
+                    with open(temp, "rb") as fh:
+                        os.fsync(fh.fileno())
+                    os.replace(temp, target)
+            finally:
+                for temp in temps:
+                    with contextlib.suppress(FileNotFoundError):
+                        temp.unlink()
         atomic_write_bytes(self.path / STATUS_JSON, json.dumps(status, indent=1).encode())
-        return table
+        return rows
 
 
 def read_results(folder: str | Path) -> tuple[Sweep, Any]:

@@ -14,6 +14,7 @@ adds the consistency checks of the rotor range and, for physical presets, the ph
 
 from __future__ import annotations
 
+import functools
 import math
 import tomllib
 from dataclasses import dataclass
@@ -250,8 +251,13 @@ class VehiclePreset:
 
 def preset_names() -> list[str]:
     """Names of the vehicle presets shipped with quadfield."""
+    return list(_shipped_names())
+
+
+@functools.cache
+def _shipped_names() -> tuple[str, ...]:
     folder = resources.files("quadfield.vehicles") / "presets"
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+    return tuple(sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml")))
 
 
 def rotor_force_range_N(params: VehicleParams) -> tuple[float, float]:
@@ -377,12 +383,25 @@ def load_preset(name_or_path: str | Path) -> VehiclePreset:
         text = read_text(path, where, what="vehicle file", max_bytes=MAX_PRESET_BYTES)
     else:
         where = f"vehicle preset '{name_or_path}'"
-        folder = resources.files("quadfield.vehicles") / "presets"
         if str(name_or_path) not in preset_names():
             raise InputError(
                 where, "vehicle.preset", f"unknown preset; available: {', '.join(preset_names())}"
             )
-        text = (folder / f"{name_or_path}.toml").read_text(encoding="utf-8")
+        return _shipped_preset(str(name_or_path))
+    return _parse_preset(text, where, path.stem)
+
+
+@functools.cache
+def _shipped_preset(name: str) -> VehiclePreset:
+    """A shipped preset, read and checked once per process (a sweep builds thousands of
+    scenarios on one preset; the record is immutable)."""
+    folder = resources.files("quadfield.vehicles") / "presets"
+    text = (folder / f"{name}.toml").read_text(encoding="utf-8")
+    return _parse_preset(text, f"vehicle preset '{name}'", name)
+
+
+def _parse_preset(text: str, where: str, stem: str) -> VehiclePreset:
+    """The preset of TOML ``text`` (SI units), validated; InputError naming ``where``."""
     try:
         data = tomllib.loads(text)
     except RecursionError:
@@ -405,7 +424,7 @@ def load_preset(name_or_path: str | Path) -> VehiclePreset:
         max_torque_yaw_N_m=preset.max_torque_yaw_N_m,
     )
     return VehiclePreset(
-        name=path.stem if preset.name is None else preset.name,
+        name=stem if preset.name is None else preset.name,
         source=preset.source,
         notes=preset.notes.strip(),
         physical=preset.physical,
