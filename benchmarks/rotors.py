@@ -35,7 +35,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from pinning import pin_one_cpu
+from pinning import machine, pin_one_cpu
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
@@ -142,24 +142,6 @@ def stats(samples: list[float]) -> dict[str, Any]:
         "max": max(samples),
         "n": len(samples),
         "samples": samples,
-    }
-
-
-def machine() -> dict[str, Any]:
-    """Where the figures were taken."""
-    model = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.lower().startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {
-        "cpu_count": os.cpu_count(),
-        "cpu_model": model,
-        "python": sys.version.split()[0],
-        "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
     }
 
 

@@ -42,6 +42,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from pinning import machine
+
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
 SCENARIO = "report-sim1"
@@ -289,24 +291,6 @@ def stats(samples: list[float]) -> dict[str, Any]:
         "min": min(samples),
         "max": max(samples),
         "n": len(samples),
-    }
-
-
-def machine() -> dict[str, Any]:
-    """Where the figures were taken."""
-    model = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.lower().startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {
-        "cpu_count": os.cpu_count(),
-        "cpu_model": model,
-        "python": sys.version.split()[0],
-        "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
     }
 
 

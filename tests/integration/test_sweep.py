@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from test_cli import assert_one_line_error
 
 from quadfield.scenario.loader import load_scenario
 from quadfield.sim.batch import run_batch
@@ -202,17 +203,6 @@ def quadfield_cli(*args: str, timeout: float = 300) -> subprocess.CompletedProce
     return subprocess.run(
         [*_command(), *args], capture_output=True, text=True, timeout=timeout, env=_env()
     )
-
-
-def assert_one_line_error(proc: subprocess.CompletedProcess, *words: str) -> str:
-    """Exit code 2, no traceback, exactly one line on stderr containing ``words``."""
-    assert proc.returncode == 2, proc.stdout + proc.stderr
-    assert "Traceback" not in proc.stdout + proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1, proc.stderr
-    for word in words:
-        assert word in lines[0], lines[0]
-    return lines[0]
 
 
 def _results(out: Path) -> Any:
