@@ -50,7 +50,7 @@ class BatchRun(NamedTuple):
 
 def batch_supported(scenario: Scenario, plant: Plant | str | None = None) -> bool:
     """Whether the batch kernel flies ``scenario`` on ``plant`` (None: the scenario's own):
-    the continuous loop on the model or chain plant. The ``mujoco`` plant and a sampled
+    the continuous loop on the model or chain plant (a state of 14 entries, 18 with rotors, SI). The ``mujoco`` plant and a sampled
     ``[controller]`` step outside the compiled code (a sweep flies those with ``simulate``)."""
     plant = as_plant(scenario.plant if plant is None else plant)
     return plant != Plant.MUJOCO and not (
@@ -61,8 +61,8 @@ def batch_supported(scenario: Scenario, plant: Plant | str | None = None) -> boo
 @njit(cache=True, parallel=True, nogil=True, error_model="numpy")
 def fly_many(specs, scratches, outputs, rngs, carries) -> None:
     """Fly every run of the typed lists (one entry per run, all of one numba type: ``RunSpec``,
-    ``Scratch``, ``Outputs``, generator, loop state ``carry``) to its end, in parallel over the
-    runs; each ``carries[i]`` ends as ``run_loop`` leaves it."""
+    ``Scratch``, ``Outputs``, generator, loop state ``carry`` of shape (C_X + 14,), SI) to its
+    end, in parallel over the runs; each ``carries[i]`` ends as ``run_loop`` leaves it."""
     n = len(specs)
     for j in prange(n):
         i = n - n + j  # a signed index (prange's own is unsigned)
@@ -73,8 +73,8 @@ def fly_many(specs, scratches, outputs, rngs, carries) -> None:
 def compile_batch(
     scenarios: Sequence[Scenario], plant: Plant | str | None = None, *, keep_rows: bool = False
 ) -> list[CompiledRun]:
-    """Each scenario compiled as ``simulate`` compiles it; without ``keep_rows`` its rows
-    buffer is a ring of ``RING_ROWS`` rows (metrics only). Raises InputError for a scenario
+    """Each scenario compiled as ``simulate`` compiles it (rows (n, 25), SI); without
+    ``keep_rows`` its rows buffer is a ring of shape (2, 25) (metrics only). Raises InputError for a scenario
     the batch cannot fly (``batch_supported``)."""
     from quadfield.errors import InputError
 
@@ -135,7 +135,8 @@ def _lists(runs: Sequence[CompiledRun], carries: list[np.ndarray], indices: list
 
 def fly_batch(runs: Sequence[CompiledRun], threads: int | None = None) -> list[BatchRun]:
     """Fly compiled ``runs`` (``compile_batch``) on ``threads`` numba threads (None: numba's
-    current setting) and return each one's ``BatchRun``, in order."""
+    current setting) and return each one's ``BatchRun`` (metrics in SI units, rows (n, 25)),
+    in order."""
 
     carries = [new_carry(run.x0, run.outputs.metrics) for run in runs]
     previous = numba.get_num_threads()
@@ -180,6 +181,6 @@ def run_batch(
 ) -> list[BatchRun]:
     """Fly every scenario (validated) on ``plant`` (None: each scenario's own) in one parallel
     kernel call per stage combination, on ``threads`` numba threads (None: numba's setting),
-    and return one ``BatchRun`` per scenario, in order: its metrics equal ``simulate``'s bit
-    for bit, and with ``keep_rows`` its rows too. Raises InputError as ``simulate`` does."""
+    and return one ``BatchRun`` per scenario, in order: its metrics (SI units) equal
+    ``simulate``'s bit for bit, and with ``keep_rows`` its rows (n, 25) too. Raises InputError as ``simulate`` does."""
     return fly_batch(compile_batch(scenarios, plant, keep_rows=keep_rows), threads)
