@@ -108,21 +108,30 @@ class Chunk(NamedTuple):
     """Integration steps flown (every run's, summed)."""
 
 
-def fly_chunk(sweep: Sweep, index: int, threads: int | None = None) -> Chunk:
-    """Fly chunk ``index`` of ``sweep`` on ``threads`` numba threads (None: numba's setting)
-    and return its rows. A run whose values are refused gets the status ``refused`` and the
-    one-line reason in ``error``; every other run its metrics."""
-    import numpy as np
-    import pyarrow as pa
+class Prepared(NamedTuple):
+    """A chunk ready for the kernel: every run's values, the outcome of those already decided
+    (refused, or flown one by one), the compiled runs of the batch."""
 
-    from quadfield.sim import signals as G
-    from quadfield.sim.batch import BatchRun, batch_supported, compile_batch, fly_batch
+    chunk: int
+    runs: list[int]
+    values: dict[int, dict[str, Any]]
+    outcome: dict[int, Any]
+    batch: list[Any]
+    batch_runs: list[int]
+    steps: int
+
+
+def prepare_chunk(sweep: Sweep, index: int) -> Prepared:
+    """Build chunk ``index``'s scenarios and compile its batch (Python work, holding the
+    interpreter); runs the batch kernel cannot fly (mujoco, a sampled controller) are flown
+    here with ``simulate``, a refused one keeps its one-line reason."""
+    from quadfield.sim.batch import BatchRun, batch_supported, compile_batch
     from quadfield.sim.simulation import simulate
 
     keep = sweep.trajectories
     runs = list(sweep.chunk(index))
     values = {i: sweep.values(i) for i in runs}
-    outcome: dict[int, BatchRun | str] = {}
+    outcome: dict[int, Any] = {}
     batch: list[Any] = []
     batch_runs: list[int] = []
     steps = 0
@@ -138,12 +147,41 @@ def fly_chunk(sweep: Sweep, index: int, threads: int | None = None) -> Chunk:
                 steps += round(result.metrics["end_time_s"] / scenario.dt_s) + 1
         except InputError as exc:
             outcome[i] = exc.message
-    if batch:
-        with _KERNEL_LOCK:
-            flown = fly_batch(batch, threads)
-        for i, run, done in zip(batch_runs, batch, flown, strict=True):
-            outcome[i] = done
-            steps += round(done.metrics["end_time_s"] / run.spec.config.dt_s) + 1
+    return Prepared(index, runs, values, outcome, batch, batch_runs, steps)
+
+
+def fly_prepared(prepared: Prepared, threads: int | None = None) -> list[Any]:
+    """The ``BatchRun`` of every compiled run of ``prepared``, flown in one parallel kernel
+    on ``threads`` numba threads (the kernel itself releases the interpreter)."""
+    from quadfield.sim.batch import fly_batch
+
+    if not prepared.batch:
+        return []
+    with _KERNEL_LOCK:
+        return fly_batch(prepared.batch, threads)
+
+
+def fly_chunk(sweep: Sweep, index: int, threads: int | None = None) -> Chunk:
+    """Fly chunk ``index`` of ``sweep`` on ``threads`` numba threads (None: numba's setting)
+    and return its rows. A run whose values are refused gets the status ``refused`` and the
+    one-line reason in ``error``; every other run its metrics (SI units)."""
+    prepared = prepare_chunk(sweep, index)
+    return finish_chunk(sweep, prepared, fly_prepared(prepared, threads))
+
+
+def finish_chunk(sweep: Sweep, prepared: Prepared, flown: list[Any]) -> Chunk:
+    """The rows of a prepared chunk whose batch has flown (``flown``, in batch order)."""
+    import numpy as np
+    import pyarrow as pa
+
+    from quadfield.sim import signals as G
+
+    keep = sweep.trajectories
+    runs, values, outcome = prepared.runs, prepared.values, dict(prepared.outcome)
+    steps = prepared.steps
+    for i, run, done in zip(prepared.batch_runs, prepared.batch, flown, strict=True):
+        outcome[i] = done
+        steps += round(done.metrics["end_time_s"] / run.spec.config.dt_s) + 1
     schema = results_schema(sweep)
     columns: dict[str, list[Any]] = {f.name: [] for f in schema}
     path_parts = []
@@ -184,7 +222,7 @@ def fly_chunk(sweep: Sweep, index: int, threads: int | None = None) -> Chunk:
             pa.array(data[:, j]) for j in range(1, len(PATH_COLUMNS))
         ]
         paths = pa.table(arrays, names=list(PATH_COLUMNS))
-    return Chunk(index, table, paths, steps)
+    return Chunk(prepared.chunk, table, paths, steps)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -213,6 +251,28 @@ def _init_worker(threads: int) -> None:
     numba.set_num_threads(max(1, min(threads, _max_threads())))
 
 
+def _pipelined(sweep: Sweep, todo: list[int]) -> Iterator[Chunk]:
+    """The chunks ``todo`` flown in this process, the next one prepared (its scenarios
+    validated and compiled, Python work) while the kernel flies the current one on every
+    core, so the set-up of a run does not wait for the flights."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    if not todo:
+        return
+    kernel = ThreadPoolExecutor(max_workers=1, thread_name_prefix="quadfield-kernel")
+    try:
+        prepared = prepare_chunk(sweep, todo[0])
+        for upcoming in [*todo[1:], None]:
+            flight = kernel.submit(fly_prepared, prepared)
+            following = prepare_chunk(sweep, upcoming) if upcoming is not None else None
+            yield finish_chunk(sweep, prepared, flight.result())
+            prepared = following  # type: ignore[assignment]
+    finally:
+        # Ctrl-C: the chunk in flight is dropped (its kernel cannot be stopped; the
+        # command leaves without waiting for it)
+        kernel.shutdown(wait=False, cancel_futures=True)
+
+
 def _fly_in_worker(sweep: Sweep, index: int) -> Chunk:
     return fly_chunk(sweep, index)
 
@@ -221,8 +281,7 @@ def local_chunks(sweep: Sweep, todo: list[int], workers: int) -> Iterator[Chunk]
     """The chunks ``todo`` flown here: in this process with every core's thread (one worker),
     or by ``workers`` processes sharing the cores."""
     if workers <= 1 or len(todo) <= 1:
-        for index in todo:
-            yield fly_chunk(sweep, index)
+        yield from _pipelined(sweep, todo)
         return
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
