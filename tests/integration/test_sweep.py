@@ -330,6 +330,43 @@ def test_sweep_rows_independent_of_workers_and_chunking(tmp_path: Path) -> None:
     assert status["complete"] is True and status["runs_done"] == 12
 
 
+def test_kept_trajectories_are_the_single_runs_rows(tmp_path: Path) -> None:
+    """With ``trajectories = true`` each run's kept path (x, y, z, psi, rho every
+    trajectory_dt_s) and its metrics are those of its own ``simulate`` at that output step."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from quadfield.sim import signals as G
+    from quadfield.sweep.runner import run_sweep
+    from quadfield.sweep.spec import load_sweep
+
+    text = QUICK_SWEEP.replace(
+        "[output]\n", "[output]\ntrajectories = true\ntrajectory_dt_s = 0.05\n"
+    )
+    sweep = load_sweep(_sweep_file(tmp_path, text))
+    report = run_sweep(sweep, tmp_path / "out")
+    assert report.complete
+    rows = pq.read_table(tmp_path / "out" / "results.parquet").to_pylist()
+    paths = pa.concat_tables(
+        [pq.read_table(p) for p in sorted((tmp_path / "out" / "chunks").glob("paths-*.parquet"))]
+    )
+    run_of = np.asarray(paths.column("run").to_pylist())
+    assert sorted(set(run_of)) == list(range(sweep.n_runs))
+    columns = {"x": 0, "y": 1, "z": 2, "psi": 5}
+    for i in (0, 5, 11):
+        single = simulate(sweep.scenario(i))
+        assert single.scenario.output_dt_s == 0.05
+        kept = run_of == i
+        assert np.array_equal(
+            np.asarray(paths.column("t").to_pylist())[kept], single.rows[:, G.COL_T]
+        )
+        for name, offset in columns.items():
+            got = np.asarray(paths.column(name).to_pylist())[kept]
+            assert np.array_equal(got, single.rows[:, G.COL_STATE + offset]), (i, name)
+        assert rows[i]["final_position_error_m"] == single.metrics["final_position_error_m"]
+        assert rows[i]["max_abs_yaw_rate_radps"] == single.metrics["max_abs_yaw_rate_radps"]
+
+
 def test_refused_combination_is_a_row(tmp_path: Path) -> None:
     """Each grid value is valid alone, their combination puts the start inside the cylinder
     (axis through (3, 5), radius 1 m): that run's row says ``refused`` and why, the others
