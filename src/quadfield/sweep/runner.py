@@ -12,6 +12,7 @@ chunk as it arrives, so an interrupted sweep resumes where it stopped.
 from __future__ import annotations
 
 import os
+import signal
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -329,10 +330,17 @@ def dask_chunks(
     cluster = None
     try:
         if scheduler is None:
-            cluster = LocalCluster(
-                n_workers=max(1, workers), threads_per_worker=1, processes=True,
-                dashboard_address=None, silence_logs=40,
-            )  # fmt: skip
+            # its worker processes start with Ctrl-C ignored: the sweep stops them itself
+            main = threading.current_thread() is threading.main_thread()
+            previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+            try:
+                cluster = LocalCluster(
+                    n_workers=max(1, workers), threads_per_worker=1, processes=True,
+                    dashboard_address=None, silence_logs=40,
+                )  # fmt: skip
+            finally:
+                if main:
+                    signal.signal(signal.SIGINT, previous)
             client = Client(cluster)
         else:
             try:
