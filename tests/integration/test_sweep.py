@@ -347,8 +347,11 @@ def test_kept_trajectories_are_the_single_runs_rows(tmp_path: Path) -> None:
     report = run_sweep(sweep, tmp_path / "out")
     assert report.complete
     rows = pq.read_table(tmp_path / "out" / "results.parquet").to_pylist()
-    paths = pa.concat_tables(
-        [pq.read_table(p) for p in sorted((tmp_path / "out" / "chunks").glob("paths-*.parquet"))]
+    paths = pq.read_table(tmp_path / "out" / "paths.parquet")  # merged, in run order
+    assert paths.equals(
+        pa.concat_tables(
+            [pq.read_table(p) for p in sorted((tmp_path / "out" / "chunks").glob("paths-*"))]
+        )
     )
     run_of = np.asarray(paths.column("run").to_pylist())
     assert sorted(set(run_of)) == list(range(sweep.n_runs))

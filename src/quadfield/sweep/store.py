@@ -7,6 +7,7 @@ Layout of ``--out DIR``::
     chunks/runs-NNNNNN.parquet         the rows of chunk NNNNNN (one per run of it)
     chunks/paths-NNNNNN.parquet        their trajectories, when the sweep keeps them
     results.parquet, results.csv       every finished chunk's rows, in run order
+    paths.parquet                      every finished chunk's trajectories, when kept
     status.json           runs and chunks done, whether the sweep is complete, throughput
 
 A chunk's file appears whole or not at all (written beside, then renamed), so a sweep killed
@@ -32,6 +33,7 @@ from quadfield.sweep.spec import Draw, Sweep
 CHUNKS = "chunks"
 RESULTS_PARQUET = "results.parquet"
 RESULTS_CSV = "results.csv"
+PATHS_PARQUET = "paths.parquet"
 SWEEP_JSON = "sweep.json"
 SWEEP_TOML = "sweep.toml"
 STATUS_JSON = "status.json"
@@ -179,9 +181,9 @@ class SweepFolder:
         write_table(chunk_path(self.path, index), runs)
 
     def merge(self, status: dict[str, Any]) -> int:
-        """Write results.parquet and results.csv from every chunk on disk (run order), one
-        chunk in memory at a time, each file beside its name then renamed; then status.json.
-        Returns the rows written."""
+        """Write results.parquet and results.csv (and paths.parquet, when trajectories are
+        kept) from every chunk on disk (run order), one chunk in memory at a time, each file
+        beside its name then renamed; then status.json. Returns the rows written."""
         import pyarrow.csv as pacsv
         import pyarrow.parquet as pq
 
@@ -209,6 +211,21 @@ class SweepFolder:
                 for temp in temps:
                     with contextlib.suppress(FileNotFoundError):
                         temp.unlink()
+        kept = [i for i in chunks if chunk_path(self.path, i, "paths").is_file()]
+        if kept:
+            target = self.path / PATHS_PARQUET
+            temp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+            try:
+                schema = pq.read_schema(chunk_path(self.path, kept[0], "paths"))
+                with pq.ParquetWriter(temp, schema, compression="zstd") as parquet:
+                    for index in kept:
+                        parquet.write_table(pq.read_table(chunk_path(self.path, index, "paths")))
+                with open(temp, "rb") as fh:
+                    os.fsync(fh.fileno())
+                os.replace(temp, target)
+            finally:
+                with contextlib.suppress(FileNotFoundError):
+                    temp.unlink()
         atomic_write_bytes(self.path / STATUS_JSON, json.dumps(status, indent=1).encode())
         return rows
 
