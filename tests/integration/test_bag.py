@@ -165,7 +165,10 @@ def test_quaternion_is_the_rotation_of_the_angles(phi, theta, psi):
     q = quaternions.quaternion_from_rpy(phi, theta, psi)
     assert np.linalg.norm(q) == pytest.approx(1.0, abs=1e-14)
     np.testing.assert_allclose(matrix_of(q), rotation_WB(phi, theta, psi), atol=1e-14)
-    np.testing.assert_allclose(quaternions.rpy_from_quaternion(q), [phi, theta, psi], atol=1e-9)
+    # angles compared on the circle: -pi and pi (to rounding) are one yaw
+    back = np.asarray(quaternions.rpy_from_quaternion(q))
+    gap = np.angle(np.exp(1j * (back - np.array([phi, theta, psi]))))
+    np.testing.assert_allclose(gap, 0.0, atol=1e-9)
 
 
 @settings(max_examples=200, deadline=None)

@@ -155,7 +155,11 @@ def test_two_writers_at_once_leave_one_run_whole(tmp_path):
 
 
 CTRL_C_SCRIPT = """
-import os, sys
+import os, signal, sys
+# Ctrl-C as a shell gives it, whatever this test's runner left to its children (an ignored
+# or blocked SIGINT is inherited across exec)
+signal.signal(signal.SIGINT, signal.default_int_handler)
+signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 import quadfield
 from quadfield.cli import run_cli
 sets = sys.argv[2:]
