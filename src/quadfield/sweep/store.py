@@ -18,7 +18,6 @@ same folder is refused with one line.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import fcntl
 import json
@@ -28,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from quadfield.errors import InputError
+from quadfield.sim.result import atomic_write
 from quadfield.sweep.spec import Draw, Sweep
 
 CHUNKS = "chunks"
@@ -45,32 +45,35 @@ def chunk_path(folder: Path, index: int, kind: str = "runs") -> Path:
     return folder / CHUNKS / f"{kind}-{index:06d}.parquet"
 
 
+def _synced(write: Any) -> Any:
+    """``write(file)`` followed by flushing the file to the disk (a kept chunk survives a
+    power cut, not only a kill)."""
+
+    def write_and_sync(file: Any) -> None:
+        write(file)
+        file.flush()
+        os.fsync(file.fileno())
+
+    return write_and_sync
+
+
 def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` whole or not at all (a temporary beside it, fsync, rename)."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
+    """Write ``data`` to ``path`` whole or not at all (``sim.result.atomic_write``, synced)."""
+    atomic_write(path, _synced(lambda file: file.write(data)), binary=True)
 
 
 def write_table(path: Path, table: Any, fmt: str = "parquet") -> None:
     """Write the pyarrow ``table`` to ``path`` atomically as Parquet or CSV."""
-    import pyarrow as pa
     import pyarrow.csv as pacsv
     import pyarrow.parquet as pq
 
-    sink = pa.BufferOutputStream()
-    if fmt == "parquet":
-        pq.write_table(table, sink, compression="zstd")
-    else:
-        pacsv.write_csv(table, sink)
-    atomic_write_bytes(path, sink.getvalue().to_pybytes())
+    def write(file: Any) -> None:
+        if fmt == "parquet":
+            pq.write_table(table, file, compression="zstd")
+        else:
+            pacsv.write_csv(table, file)
+
+    atomic_write(path, _synced(write), binary=True)
 
 
 def sweep_to_json(sweep: Sweep) -> str:
@@ -190,42 +193,34 @@ class SweepFolder:
         chunks = sorted(self.done_chunks())
         rows = 0
         if chunks:
-            targets = (self.path / RESULTS_PARQUET, self.path / RESULTS_CSV)
-            temps = [p.with_name(f".{p.name}.{os.getpid()}.tmp") for p in targets]
-            try:
-                schema = pq.read_schema(chunk_path(self.path, chunks[0]))
-                with (
-                    pq.ParquetWriter(temps[0], schema, compression="zstd") as parquet,
-                    pacsv.CSVWriter(temps[1], schema) as csv,
-                ):
-                    for index in chunks:
-                        table = pq.read_table(chunk_path(self.path, index))
-                        parquet.write_table(table)
-                        csv.write_table(table)
-                        rows += table.num_rows
-                for temp, target in zip(temps, targets, strict=True):
-                    with open(temp, "rb") as fh:
-                        os.fsync(fh.fileno())
-                    os.replace(temp, target)
-            finally:
-                for temp in temps:
-                    with contextlib.suppress(FileNotFoundError):
-                        temp.unlink()
+            schema = pq.read_schema(chunk_path(self.path, chunks[0]))
+
+            def write_results(parquet_file: Any) -> None:
+                def write_both(csv_file: Any) -> None:  # one read of each chunk
+                    nonlocal rows
+                    with (
+                        pq.ParquetWriter(parquet_file, schema, compression="zstd") as parquet,
+                        pacsv.CSVWriter(csv_file, schema) as csv,
+                    ):
+                        for index in chunks:
+                            table = pq.read_table(chunk_path(self.path, index))
+                            parquet.write_table(table)
+                            csv.write_table(table)
+                            rows += table.num_rows
+
+                atomic_write(self.path / RESULTS_CSV, _synced(write_both), binary=True)
+
+            atomic_write(self.path / RESULTS_PARQUET, _synced(write_results), binary=True)
         kept = [i for i in chunks if chunk_path(self.path, i, "paths").is_file()]
         if kept:
-            target = self.path / PATHS_PARQUET
-            temp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
-            try:
-                schema = pq.read_schema(chunk_path(self.path, kept[0], "paths"))
-                with pq.ParquetWriter(temp, schema, compression="zstd") as parquet:
+            paths_schema = pq.read_schema(chunk_path(self.path, kept[0], "paths"))
+
+            def write_paths(file: Any) -> None:
+                with pq.ParquetWriter(file, paths_schema, compression="zstd") as parquet:
                     for index in kept:
                         parquet.write_table(pq.read_table(chunk_path(self.path, index, "paths")))
-                with open(temp, "rb") as fh:
-                    os.fsync(fh.fileno())
-                os.replace(temp, target)
-            finally:
-                with contextlib.suppress(FileNotFoundError):
-                    temp.unlink()
+
+            atomic_write(self.path / PATHS_PARQUET, _synced(write_paths), binary=True)
         atomic_write_bytes(self.path / STATUS_JSON, json.dumps(status, indent=1).encode())
         return rows
 
