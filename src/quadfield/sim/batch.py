@@ -34,9 +34,14 @@ RING_ROWS = 2
 """Rows a metrics-only run keeps (a ring: the latest stored row survives a refused one)."""
 
 
-def _max_threads() -> int:
-    """The most threads numba may run (``NUMBA_NUM_THREADS``: the cores it found)."""
-    return int(getattr(numba.config, "NUMBA_NUM_THREADS", 1))
+def set_threads(threads: int) -> int:
+    """Run numba's parallel kernels of this thread on ``threads`` threads (at least 1, at
+    most ``NUMBA_NUM_THREADS``, the cores numba found; a count, no unit, shape ()); returns
+    the previous setting."""
+    previous = numba.get_num_threads()
+    ceiling = int(getattr(numba.config, "NUMBA_NUM_THREADS", 1))
+    numba.set_num_threads(max(1, min(threads, ceiling)))
+    return previous
 
 
 class BatchRun(NamedTuple):
@@ -137,11 +142,8 @@ def fly_batch(runs: Sequence[CompiledRun], threads: int | None = None) -> list[B
     """Fly compiled ``runs`` (``compile_batch``) on ``threads`` numba threads (None: numba's
     current setting) and return each one's ``BatchRun`` (metrics in SI units, rows (n, 25)),
     in order."""
-
     carries = [new_carry(run.x0, run.outputs.metrics) for run in runs]
-    previous = numba.get_num_threads()
-    if threads is not None:
-        numba.set_num_threads(max(1, min(threads, _max_threads())))
+    previous = numba.get_num_threads() if threads is None else set_threads(threads)
     try:
         calls = []
         for indices in _groups(runs):

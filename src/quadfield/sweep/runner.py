@@ -241,15 +241,10 @@ def cores() -> int:
 def _init_worker(threads: int) -> None:
     """In a worker process: leave Ctrl-C to the parent (which stops the pool) and use
     ``threads`` numba threads."""
-    import signal
-
-    import numba
+    from quadfield.sim.batch import set_threads
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-    from quadfield.sim.batch import _max_threads
-
-    numba.set_num_threads(max(1, min(threads, _max_threads())))
+    set_threads(threads)
 
 
 def _pipelined(sweep: Sweep, todo: list[int]) -> Iterator[Chunk]:
